@@ -1,0 +1,59 @@
+//! A simple adaptive cruise control: a constant-gap law on radar gap and relative speed, with the
+//! traction force saturated by the truck's limits. The baseline follower before the MPC.
+
+use super::{FollowerController, FollowerInput};
+use crate::road::Road;
+use crate::vehicle::{Command, Truck};
+
+#[derive(Debug, Clone)]
+pub struct GapAcc {
+    pub desired_gap_m: f64,
+    /// Speed when no target is seen [m/s].
+    pub free_speed: f64,
+    /// Gains on gap error [1/s^2] and relative speed [1/s].
+    pub k_gap: f64,
+    pub k_speed: f64,
+}
+
+impl GapAcc {
+    pub fn new(desired_gap_m: f64, free_speed: f64) -> Self {
+        GapAcc {
+            desired_gap_m,
+            free_speed,
+            k_gap: 0.05,
+            k_speed: 0.6,
+        }
+    }
+}
+
+impl FollowerController for GapAcc {
+    fn name(&self) -> &'static str {
+        "acc"
+    }
+
+    fn command(&mut self, input: &FollowerInput, truck: &Truck, road: &Road, _dt: f64) -> Command {
+        let v = input.gps.speed_mps;
+        let a_des = if input.radar.target_present {
+            self.k_gap * (input.radar.gap_m - self.desired_gap_m)
+                + self.k_speed * input.radar.relative_speed_mps
+        } else {
+            0.5 * (self.free_speed - v)
+        };
+        let p = &truck.params;
+        let alpha = road.angle(input.gps.position_m);
+        let force = p.m_tot(truck.gear) * a_des + p.resistance(v, alpha);
+        if force >= 0.0 {
+            Command {
+                engine_torque_nm: force / truck.k_e(),
+                brake_force_n: 0.0,
+            }
+        } else {
+            // Engine drag first, brakes for the rest.
+            let drag = -truck.k_e() * truck.coast_torque();
+            Command {
+                engine_torque_nm: f64::NEG_INFINITY,
+                brake_force_n: (-force - drag).max(0.0),
+            }
+        }
+    }
+}

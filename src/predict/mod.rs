@@ -1,0 +1,141 @@
+//! Predictors of the truck ahead, one file each, behind the [`Predictor`] trait.
+//!
+//! A predictor is fed one [`Observation`] per sample (time, estimated leader position along the
+//! road, measured leader speed) and returns, at any time, a predicted leader [`Trajectory`] over a
+//! horizon, obtained by integrating its own predicted speed along the road map. Until it is trained
+//! enough to be trusted it falls back to constant speed.
+
+pub mod constant;
+pub mod perfect;
+
+use std::sync::Arc;
+
+use crate::control::ControllerKind;
+use crate::road::Road;
+
+pub use constant::ConstantSpeed;
+pub use perfect::PerfectInformation;
+
+/// One sample of the leader as the observer sees it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Observation {
+    /// Time [s].
+    pub t: f64,
+    /// Estimated leader position along the road [m] (own GPS position + radar gap + lengths).
+    pub s: f64,
+    /// Measured leader speed [m/s] (own speed + radar relative speed).
+    pub v: f64,
+}
+
+/// A predicted leader trajectory on a uniform time grid; element 0 is "now".
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Trajectory {
+    pub t: Vec<f64>,
+    pub s: Vec<f64>,
+    pub v: Vec<f64>,
+}
+
+impl Trajectory {
+    pub fn len(&self) -> usize {
+        self.t.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.t.is_empty()
+    }
+
+    /// Speed at time `t` by linear interpolation (clamped to the horizon).
+    pub fn speed_at(&self, t: f64) -> f64 {
+        interp(&self.t, &self.v, t)
+    }
+
+    pub fn position_at(&self, t: f64) -> f64 {
+        interp(&self.t, &self.s, t)
+    }
+
+    /// Integrates a speed sequence along the road: `v[k]` at `t0 + k dt`, trapezoidal positions.
+    pub fn from_speeds(t0: f64, s0: f64, dt: f64, v: Vec<f64>) -> Trajectory {
+        let n = v.len();
+        let mut s = Vec::with_capacity(n);
+        let mut pos = s0;
+        for k in 0..n {
+            if k > 0 {
+                pos += 0.5 * (v[k - 1] + v[k]) * dt;
+            }
+            s.push(pos);
+        }
+        Trajectory {
+            t: (0..n).map(|k| t0 + k as f64 * dt).collect(),
+            s,
+            v,
+        }
+    }
+}
+
+pub(crate) fn interp(x: &[f64], y: &[f64], at: f64) -> f64 {
+    if x.is_empty() {
+        return f64::NAN;
+    }
+    if at <= x[0] {
+        return y[0];
+    }
+    if at >= x[x.len() - 1] {
+        return y[y.len() - 1];
+    }
+    let i = x.partition_point(|&q| q <= at);
+    let w = (at - x[i - 1]) / (x[i] - x[i - 1]);
+    y[i - 1] + w * (y[i] - y[i - 1])
+}
+
+/// Horizon of a prediction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Horizon {
+    /// Length [s].
+    pub length_s: f64,
+    /// Step [s].
+    pub dt: f64,
+}
+
+impl Default for Horizon {
+    fn default() -> Self {
+        Horizon {
+            length_s: 150.0,
+            dt: 1.0,
+        }
+    }
+}
+
+impl Horizon {
+    /// Number of grid points including "now".
+    pub fn points(&self) -> usize {
+        (self.length_s / self.dt).round() as usize + 1
+    }
+}
+
+/// Estimated controller settings of the leader, where a predictor has them.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Estimates {
+    pub v_cc: Option<f64>,
+    pub v_dhsc: Option<f64>,
+    pub controller: Option<ControllerKind>,
+}
+
+/// The common interface of every predictor.
+pub trait Predictor: Send {
+    fn name(&self) -> &'static str;
+    /// Feeds one sample. Samples arrive in increasing time.
+    fn observe(&mut self, obs: &Observation);
+    /// The predicted trajectory from the last observation over `horizon`.
+    fn predict(&self, horizon: &Horizon) -> Trajectory;
+    /// Whether the predictor has learned enough to be trusted (otherwise it predicts constant speed).
+    fn is_trained(&self) -> bool;
+    /// Estimated set speeds and controller kind, where known.
+    fn estimates(&self) -> Estimates {
+        Estimates::default()
+    }
+    /// Forget everything learned.
+    fn reset(&mut self);
+}
+
+/// The road map every predictor integrates along.
+pub type RoadMap = Arc<Road>;

@@ -1,0 +1,338 @@
+//! Road profiles: grade, road angle and elevation by distance along the road.
+//!
+//! A profile is a sequence of bins `[s_i, s_{i+1})` with a constant grade (rise/run) in each bin,
+//! the layout of the VECTO mission cycles shipped in `scenarios/roads/`. Elevation is the exact
+//! integral of that piecewise-constant grade, so it is piecewise linear and continuous.
+//! Beyond the last bin the last grade continues (so previews past the end stay defined).
+
+use std::path::{Path, PathBuf};
+
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+pub enum RoadError {
+    #[error("{file}: cannot read: {source}")]
+    Io {
+        file: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{file}:{line}: {message}")]
+    Format {
+        file: PathBuf,
+        line: usize,
+        message: String,
+    },
+    #[error("road profile: {0}")]
+    Invalid(String),
+}
+
+/// A road profile with piecewise-constant grade.
+#[derive(Debug, Clone)]
+pub struct Road {
+    /// Start of each bin [m], strictly increasing, `s[0] == 0` is not required.
+    s: Vec<f64>,
+    /// Grade of each bin (rise/run).
+    grade: Vec<f64>,
+    /// Elevation at the start of each bin [m].
+    elevation: Vec<f64>,
+    /// Length of the last bin [m] (the typical bin length).
+    last_len: f64,
+    name: String,
+}
+
+impl Road {
+    /// Builds a road from bin starts and grades. Elevation starts at 0.
+    pub fn from_bins(name: &str, s: Vec<f64>, grade: Vec<f64>) -> Result<Road, RoadError> {
+        if s.len() != grade.len() || s.is_empty() {
+            return Err(RoadError::Invalid(format!(
+                "{name}: need as many bin starts as grades and at least one bin"
+            )));
+        }
+        for (i, w) in s.windows(2).enumerate() {
+            if !(w[1] > w[0]) {
+                return Err(RoadError::Invalid(format!(
+                    "{name}: bin {} starts at {} m, not after {} m",
+                    i + 1,
+                    w[1],
+                    w[0]
+                )));
+            }
+        }
+        if let Some(i) = grade.iter().position(|g| !g.is_finite() || g.abs() > 1.0) {
+            return Err(RoadError::Invalid(format!(
+                "{name}: bin {i} has grade {} (must be finite, |grade| <= 1)",
+                grade[i]
+            )));
+        }
+        let last_len = if s.len() >= 2 {
+            s[s.len() - 1] - s[s.len() - 2]
+        } else {
+            10.0
+        };
+        let mut elevation = Vec::with_capacity(s.len());
+        let mut z = 0.0;
+        for i in 0..s.len() {
+            elevation.push(z);
+            let len = if i + 1 < s.len() {
+                s[i + 1] - s[i]
+            } else {
+                last_len
+            };
+            z += grade[i] * len;
+        }
+        Ok(Road {
+            s,
+            grade,
+            elevation,
+            last_len,
+            name: name.to_string(),
+        })
+    }
+
+    /// Loads a CSV profile with `#` comment lines and a header containing `s_m` and `grade`
+    /// (other columns are ignored). Errors name the file and the 1-based line.
+    pub fn from_csv(path: impl AsRef<Path>) -> Result<Road, RoadError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|source| RoadError::Io {
+            file: path.to_path_buf(),
+            source,
+        })?;
+        let name = path
+            .file_stem()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "road".into());
+        Self::parse_csv(&text, path, &name)
+    }
+
+    /// Parses profile CSV text; `file` is only used in error messages.
+    pub fn parse_csv(text: &str, file: &Path, name: &str) -> Result<Road, RoadError> {
+        let err = |line: usize, message: String| RoadError::Format {
+            file: file.to_path_buf(),
+            line,
+            message,
+        };
+        let mut s = Vec::new();
+        let mut grade = Vec::new();
+        let mut columns: Option<(usize, usize, usize)> = None; // (s, grade, ncols)
+        for (idx, raw) in text.lines().enumerate() {
+            let line_no = idx + 1;
+            let line = raw.trim();
+            if line.is_empty() || line.starts_with('#') {
+                continue;
+            }
+            let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+            let Some((is, ig, ncols)) = columns else {
+                let find = |want: &str| fields.iter().position(|f| *f == want);
+                let is = find("s_m").ok_or_else(|| {
+                    err(line_no, format!("header lacks column `s_m` (found: {line})"))
+                })?;
+                let ig = find("grade").ok_or_else(|| {
+                    err(line_no, format!("header lacks column `grade` (found: {line})"))
+                })?;
+                columns = Some((is, ig, fields.len()));
+                continue;
+            };
+            if fields.len() < ncols {
+                return Err(err(
+                    line_no,
+                    format!("expected {ncols} fields, found {}", fields.len()),
+                ));
+            }
+            let num = |i: usize, what: &str| -> Result<f64, RoadError> {
+                let v: f64 = fields[i]
+                    .parse()
+                    .map_err(|_| err(line_no, format!("{what} `{}` is not a number", fields[i])))?;
+                if !v.is_finite() {
+                    return Err(err(line_no, format!("{what} is {v}")));
+                }
+                Ok(v)
+            };
+            let sv = num(is, "s_m")?;
+            let gv = num(ig, "grade")?;
+            if let Some(&prev) = s.last() {
+                if sv <= prev {
+                    return Err(err(
+                        line_no,
+                        format!("s_m = {sv} does not increase (previous {prev})"),
+                    ));
+                }
+            }
+            if gv.abs() > 1.0 {
+                return Err(err(line_no, format!("grade {gv} is not a fraction in [-1, 1]")));
+            }
+            s.push(sv);
+            grade.push(gv);
+        }
+        if columns.is_none() {
+            return Err(err(1, "no header line with `s_m,grade` found".into()));
+        }
+        if s.len() < 2 {
+            return Err(err(text.lines().count(), "need at least two data rows".into()));
+        }
+        Road::from_bins(name, s, grade)
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Start of the profile [m].
+    pub fn start(&self) -> f64 {
+        self.s[0]
+    }
+
+    /// End of the profile [m] (end of the last bin).
+    pub fn end(&self) -> f64 {
+        self.s[self.s.len() - 1] + self.last_len
+    }
+
+    pub fn length(&self) -> f64 {
+        self.end() - self.start()
+    }
+
+    fn bin(&self, s: f64) -> usize {
+        if s <= self.s[0] {
+            return 0;
+        }
+        // partition_point: number of bin starts <= s
+        self.s.partition_point(|&x| x <= s).saturating_sub(1)
+    }
+
+    /// Grade (rise/run) at distance `s`.
+    pub fn grade(&self, s: f64) -> f64 {
+        self.grade[self.bin(s)]
+    }
+
+    /// Road angle alpha(s) = atan(grade) [rad].
+    pub fn angle(&self, s: f64) -> f64 {
+        self.grade(s).atan()
+    }
+
+    /// Elevation at distance `s` [m], continuous and piecewise linear.
+    pub fn elevation(&self, s: f64) -> f64 {
+        let i = self.bin(s);
+        self.elevation[i] + self.grade[i] * (s - self.s[i])
+    }
+
+    /// Mean grade over [a, b] (exact: elevation difference over distance).
+    pub fn mean_grade(&self, a: f64, b: f64) -> f64 {
+        if (b - a).abs() < 1e-9 {
+            return self.grade(a);
+        }
+        (self.elevation(b) - self.elevation(a)) / (b - a)
+    }
+
+    /// Road angles sampled every `ds` metres over `[s, s + length]` (inclusive of both ends).
+    pub fn preview_angles(&self, s: f64, length: f64, ds: f64) -> Vec<f64> {
+        let n = (length / ds).floor() as usize;
+        (0..=n).map(|k| self.angle(s + k as f64 * ds)).collect()
+    }
+
+    /// Bin starts and grades (for exporters such as the SUMO network builder).
+    pub fn bins(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
+        self.s.iter().copied().zip(self.grade.iter().copied())
+    }
+
+    /// Number of bins.
+    pub fn len(&self) -> usize {
+        self.s.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.s.is_empty()
+    }
+}
+
+/// Synthetic roads for tests and studies, built from level and constant-grade segments.
+#[derive(Debug, Clone)]
+pub struct RoadBuilder {
+    ds: f64,
+    segments: Vec<(f64, f64)>, // (length m, grade)
+    name: String,
+}
+
+impl RoadBuilder {
+    /// A builder with bins of `ds` metres.
+    pub fn new(name: &str, ds: f64) -> Self {
+        RoadBuilder {
+            ds,
+            segments: Vec::new(),
+            name: name.into(),
+        }
+    }
+
+    pub fn flat(mut self, length: f64) -> Self {
+        self.segments.push((length, 0.0));
+        self
+    }
+
+    pub fn ramp(mut self, length: f64, grade: f64) -> Self {
+        self.segments.push((length, grade));
+        self
+    }
+
+    /// A symmetric hill: up at `grade` for `half` metres then down for `half` metres
+    /// (a valley when `grade` < 0).
+    pub fn hill(self, half: f64, grade: f64) -> Self {
+        self.ramp(half, grade).ramp(half, -grade)
+    }
+
+    /// `n` hills separated by level stretches of `gap` metres.
+    pub fn hills(mut self, n: usize, half: f64, grade: f64, gap: f64) -> Self {
+        for _ in 0..n {
+            self = self.hill(half, grade).flat(gap);
+        }
+        self
+    }
+
+    pub fn build(&self) -> Road {
+        let mut s = Vec::new();
+        let mut grade = Vec::new();
+        let mut pos = 0.0;
+        for &(len, g) in &self.segments {
+            let n = (len / self.ds).round().max(1.0) as usize;
+            for _ in 0..n {
+                s.push(pos);
+                grade.push(g);
+                pos += self.ds;
+            }
+        }
+        if s.is_empty() {
+            s.push(0.0);
+            grade.push(0.0);
+        }
+        Road::from_bins(&self.name, s, grade).expect("builder produces valid bins")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn elevation_integrates_grade() {
+        let road = RoadBuilder::new("t", 10.0)
+            .flat(100.0)
+            .ramp(200.0, 0.02)
+            .build();
+        assert!((road.elevation(100.0)).abs() < 1e-12);
+        assert!((road.elevation(300.0) - 4.0).abs() < 1e-9);
+        assert!((road.elevation(200.0) - 2.0).abs() < 1e-9);
+        assert!((road.angle(150.0) - 0.02f64.atan()).abs() < 1e-15);
+        assert!((road.mean_grade(100.0, 300.0) - 0.02).abs() < 1e-12);
+        assert_eq!(road.end(), 300.0);
+    }
+
+    #[test]
+    fn bad_rows_name_the_line() {
+        let p = Path::new("x.csv");
+        let e = Road::parse_csv("# c\ns_m,grade\n0,0.1\n10,nan\n", p, "x").unwrap_err();
+        assert!(e.to_string().contains("x.csv:4"), "{e}");
+        let e = Road::parse_csv("s_m,grade\n0,0.1\n0,0.1\n", p, "x").unwrap_err();
+        assert!(e.to_string().contains("x.csv:3"), "{e}");
+        let e = Road::parse_csv("s,grade\n0,0.1\n", p, "x").unwrap_err();
+        assert!(e.to_string().contains("s_m"), "{e}");
+        let e = Road::parse_csv("s_m,grade\n0,abc\n10,0\n", p, "x").unwrap_err();
+        assert!(e.to_string().contains("x.csv:2"), "{e}");
+    }
+}

@@ -1,0 +1,1 @@
+//! SUMO plugin (see issue 6).
