@@ -1,9 +1,14 @@
 //! leadpredict: predict the speed of the truck ahead from radar, GPS and a road-slope map, and follow
 //! it with a fuel-saving model predictive controller.
 
-pub mod road;
-pub mod vehicle;
 pub mod control;
-pub mod predict;
 pub mod follow;
+pub mod predict;
+pub mod report;
+pub mod road;
+pub mod scenario;
 pub mod sensor;
+pub mod sim;
+pub mod simulate;
+pub mod sysid;
+pub mod vehicle;

@@ -124,10 +124,16 @@ impl Road {
             let Some((is, ig, ncols)) = columns else {
                 let find = |want: &str| fields.iter().position(|f| *f == want);
                 let is = find("s_m").ok_or_else(|| {
-                    err(line_no, format!("header lacks column `s_m` (found: {line})"))
+                    err(
+                        line_no,
+                        format!("header lacks column `s_m` (found: {line})"),
+                    )
                 })?;
                 let ig = find("grade").ok_or_else(|| {
-                    err(line_no, format!("header lacks column `grade` (found: {line})"))
+                    err(
+                        line_no,
+                        format!("header lacks column `grade` (found: {line})"),
+                    )
                 })?;
                 columns = Some((is, ig, fields.len()));
                 continue;
@@ -158,7 +164,10 @@ impl Road {
                 }
             }
             if gv.abs() > 1.0 {
-                return Err(err(line_no, format!("grade {gv} is not a fraction in [-1, 1]")));
+                return Err(err(
+                    line_no,
+                    format!("grade {gv} is not a fraction in [-1, 1]"),
+                ));
             }
             s.push(sv);
             grade.push(gv);
@@ -167,7 +176,10 @@ impl Road {
             return Err(err(1, "no header line with `s_m,grade` found".into()));
         }
         if s.len() < 2 {
-            return Err(err(text.lines().count(), "need at least two data rows".into()));
+            return Err(err(
+                text.lines().count(),
+                "need at least two data rows".into(),
+            ));
         }
         Road::from_bins(name, s, grade)
     }

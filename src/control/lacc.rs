@@ -1,19 +1,341 @@
-//! Look-ahead cruise control (LACC). Placeholder until the LACC work lands: behaves as CC.
+//! Look-ahead cruise control (LACC): cruise control that reads the road map ahead.
+//!
+//! The thesis (section 2.4, Figure 2.1) describes what an LACC does, not how: it "stops injecting
+//! fuel already before the downhill to reduce speed", lets the potential energy of the downhill
+//! bring the truck back above the set speed so that v_DHSC is reached later or not at all, may
+//! accelerate before an uphill to keep a higher average speed over it, and keeps the average
+//! speed close to v_CC (section 5.3.4). Figure 5.11 shows the resulting speed profile: coasting
+//! starts before the downhill, the speed dips where the downhill becomes steep enough to
+//! accelerate the truck and peaks, below v_DHSC, where it stops being steep enough.
+//!
+//! This controller implements that description as a rule set decided by look-ahead simulation.
+//! Once per `replan_s` it predicts, with the truck's own model (3.11) integrated in distance steps
+//! of `plan_ds_m` over the next `preview_m` of the road map, three futures:
+//!
+//! 1. **CC**: keep cruising at v_CC (DHSC braking above v_DHSC), as [`CruiseControl`] would.
+//! 2. **coast now**: cut fuel now and coast in gear (the engine only holds the floor speed
+//!    `v_CC - max_dip`, Figure 2.1's v_MIN) until the downhill has lifted the speed above v_CC and
+//!    it has fallen back to v_CC; then cruise again.
+//! 3. **coast later**: cruise for one more re-planning period, then coast as in 2.
+//!
+//! Rules (state machine with modes [`LaccMode`]):
+//! - *Cruise → Coast* when CC would brake ahead (the downhill would push it past v_DHSC) and
+//!   coasting later would overshoot the peak target `v_DHSC - peak_margin`, so this is the last
+//!   moment to start; provided coasting now keeps the peak below that target (braking avoided,
+//!   Figure 5.11) or at least needs no engine before the peak (a long descent where braking is
+//!   unavoidable: coasting still delays v_DHSC and shortens the braking, Figure 2.1).
+//!   The latest start makes the dip no deeper than needed, which keeps the average speed close
+//!   to v_CC.
+//! - *Coast → Cruise* when coasting from here would no longer bring the speed above v_CC (the
+//!   downhill is over) and the truck is at or below v_CC.
+//! - *Cruise → Boost* (pre-acceleration, section 2.4 and Figure 5.12) when CC ahead would lose
+//!   more than `uphill_drop` on an uphill at full load starting within `boost_lead_m`, and raising
+//!   the reference to `v_CC + boost` until then would not make it brake. *Boost → Cruise* once the
+//!   predicted drop is behind the truck.
+//! - In every mode the DHSC loop brakes above v_DHSC as a safety net, and the engine loop of
+//!   [`CruiseControl`] tracks the mode's reference (v_CC, the floor speed, or v_CC + boost).
+//!
+//! The controller sees only its own truck (parameters and state) and the road map.
 
 use super::{ControllerKind, CruiseControl, SetSpeeds, TargetController};
 use crate::road::Road;
-use crate::vehicle::{Command, Truck};
+use crate::vehicle::{Command, Truck, TruckParams};
+
+const KMH: f64 = 1.0 / 3.6;
+
+/// Tuning of the look-ahead.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LaccConfig {
+    /// How far ahead the road map is read [m].
+    pub preview_m: f64,
+    /// Distance step of the look-ahead simulation [m].
+    pub plan_ds_m: f64,
+    /// Time between two re-plans [s].
+    pub replan_s: f64,
+    /// Deepest speed dip allowed below v_CC while coasting before a downhill [m/s].
+    pub max_dip: f64,
+    /// Coasting aims for a peak this far below v_DHSC [m/s].
+    pub peak_margin: f64,
+    /// Pre-acceleration above v_CC before an uphill [m/s] (0 disables it).
+    pub boost: f64,
+    /// An uphill drop below v_CC larger than this triggers pre-acceleration [m/s].
+    pub uphill_drop: f64,
+    /// Pre-acceleration starts at most this far before the uphill drop begins [m].
+    pub boost_lead_m: f64,
+}
+
+impl Default for LaccConfig {
+    fn default() -> Self {
+        LaccConfig {
+            preview_m: 3000.0,
+            plan_ds_m: 20.0,
+            replan_s: 1.0,
+            max_dip: 16.0 * KMH,
+            peak_margin: 1.0 * KMH,
+            boost: 3.0 * KMH,
+            uphill_drop: 3.0 * KMH,
+            boost_lead_m: 400.0,
+        }
+    }
+}
+
+/// What the LACC is doing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LaccMode {
+    /// Holding v_CC like CC.
+    Cruise,
+    /// Fuel cut before and through a downhill.
+    Coast,
+    /// Pre-accelerating before an uphill.
+    Boost,
+}
 
 #[derive(Debug, Clone)]
 pub struct LookAheadCruiseControl {
+    pub speeds: SetSpeeds,
+    pub config: LaccConfig,
     cc: CruiseControl,
+    mode: LaccMode,
+    next_plan_t: f64,
 }
 
 impl LookAheadCruiseControl {
     pub fn new(speeds: SetSpeeds) -> Self {
+        Self::with_config(speeds, LaccConfig::default())
+    }
+
+    pub fn with_config(speeds: SetSpeeds, config: LaccConfig) -> Self {
         LookAheadCruiseControl {
+            speeds,
+            config,
             cc: CruiseControl::new(speeds),
+            mode: LaccMode::Cruise,
+            next_plan_t: f64::NEG_INFINITY,
         }
+    }
+
+    /// The current mode (for logs).
+    pub fn mode(&self) -> LaccMode {
+        self.mode
+    }
+
+    fn floor_speed(&self) -> f64 {
+        (self.speeds.v_cc - self.config.max_dip).max(1.0)
+    }
+
+    fn peak_target(&self) -> f64 {
+        self.speeds.v_dhsc - self.config.peak_margin
+    }
+
+    /// Decides the mode from the three predicted futures.
+    fn replan(&mut self, truck: &Truck, road: &Road) {
+        let sp = self.speeds;
+        let cfg = self.config;
+        let model = Lookahead {
+            params: &truck.params,
+            road,
+            ds: cfg.plan_ds_m,
+            steps: (cfg.preview_m / cfg.plan_ds_m).ceil() as usize,
+            v_cc: sp.v_cc,
+            v_dhsc: sp.v_dhsc,
+        };
+        let floor = self.floor_speed();
+        let delay_m = truck.v * cfg.replan_s;
+        let coast_now = model.run(
+            truck.s,
+            truck.v,
+            Policy::Coast {
+                after_m: 0.0,
+                floor,
+            },
+        );
+        let rises = coast_now.rises_above_cc;
+        self.mode = match self.mode {
+            LaccMode::Coast if rises || truck.v > sp.v_cc => LaccMode::Coast,
+            _ => {
+                let cc = model.run(
+                    truck.s,
+                    truck.v,
+                    Policy::Cruise {
+                        v_ref: sp.v_cc,
+                        until_m: f64::INFINITY,
+                    },
+                );
+                let coast_later = model.run(
+                    truck.s,
+                    truck.v,
+                    Policy::Coast {
+                        after_m: delay_m,
+                        floor,
+                    },
+                );
+                let last_moment = coast_later.peak > self.peak_target();
+                let coast_pays =
+                    coast_now.peak <= self.peak_target() || !coast_now.engine_before_peak;
+                if cc.brake_j > 0.0 && rises && last_moment && coast_pays {
+                    LaccMode::Coast
+                } else if self.boost_needed(&model, truck, &cc) {
+                    LaccMode::Boost
+                } else {
+                    LaccMode::Cruise
+                }
+            }
+        };
+    }
+
+    /// Pre-acceleration rule: a large uphill drop of the CC future starts soon and boosting until
+    /// then adds no braking.
+    fn boost_needed(&self, model: &Lookahead, truck: &Truck, cc: &Outcome) -> bool {
+        let cfg = self.config;
+        if cfg.boost <= 0.0 {
+            return false;
+        }
+        let Some(drop_at) = cc.drop_start_m else {
+            return false;
+        };
+        if cc.min_v > self.speeds.v_cc - cfg.uphill_drop || drop_at > cfg.boost_lead_m {
+            return false;
+        }
+        let boosted = model.run(
+            truck.s,
+            truck.v,
+            Policy::Cruise {
+                v_ref: self.speeds.v_cc + cfg.boost,
+                until_m: drop_at,
+            },
+        );
+        boosted.brake_j <= cc.brake_j
+    }
+}
+
+/// A policy for the look-ahead simulation.
+#[derive(Debug, Clone, Copy)]
+enum Policy {
+    /// Engine holds `v_ref` for the first `until_m` metres, then v_CC.
+    Cruise { v_ref: f64, until_m: f64 },
+    /// Cruise at v_CC for `after_m`, then coast (engine holds `floor` only) until the speed has been
+    /// above v_CC and fallen back to it, then cruise at v_CC.
+    Coast { after_m: f64, floor: f64 },
+}
+
+/// Summary of one predicted future.
+#[derive(Debug, Clone, Copy)]
+struct Outcome {
+    /// Energy the DHSC brakes would dissipate [J].
+    brake_j: f64,
+    /// Highest speed [m/s].
+    peak: f64,
+    /// Whether the engine had to pull (coast policy) before the peak.
+    engine_before_peak: bool,
+    /// Whether the speed goes above v_CC during a coast phase.
+    rises_above_cc: bool,
+    /// Lowest speed [m/s].
+    min_v: f64,
+    /// Distance ahead where the engine first runs at full load and still loses speed [m].
+    drop_start_m: Option<f64>,
+}
+
+/// The truck's own model (3.11) integrated over distance for the look-ahead.
+struct Lookahead<'a> {
+    params: &'a TruckParams,
+    road: &'a Road,
+    ds: f64,
+    steps: usize,
+    v_cc: f64,
+    v_dhsc: f64,
+}
+
+impl Lookahead<'_> {
+    /// Integrates v over distance with constant acceleration per step (v'^2 = v^2 + 2 a ds, exact
+    /// for constant force over the step), the engine holding the policy's reference when it can,
+    /// coasting in gear otherwise, and the DHSC brakes holding v_DHSC.
+    fn run(&self, s0: f64, v0: f64, policy: Policy) -> Outcome {
+        let p = self.params;
+        let mut v = v0.max(0.5);
+        let mut out = Outcome {
+            brake_j: 0.0,
+            peak: v,
+            engine_before_peak: false,
+            rises_above_cc: false,
+            min_v: v,
+            drop_start_m: None,
+        };
+        let mut engine_since_peak = false;
+        let mut coasting_done = false;
+        let mut risen = false;
+        for k in 0..self.steps {
+            let x = k as f64 * self.ds;
+            let alpha = self.road.angle(s0 + x + 0.5 * self.ds);
+            let v_ref = match policy {
+                Policy::Cruise { v_ref, until_m } if x < until_m => v_ref,
+                Policy::Cruise { .. } => self.v_cc,
+                Policy::Coast { after_m, floor } => {
+                    if x < after_m || coasting_done {
+                        self.v_cc
+                    } else {
+                        if v > self.v_cc {
+                            risen = true;
+                        } else if risen {
+                            coasting_done = true;
+                        }
+                        if coasting_done {
+                            self.v_cc
+                        } else {
+                            floor
+                        }
+                    }
+                }
+            };
+            let gear = p.shift.initial_gear(p, v);
+            let m = p.m_tot(gear);
+            let resistance = p.resistance(v, alpha);
+            let coast_force = p.k_e(gear) * p.coast_torque(v, gear);
+            let full_force = p.max_traction_force(v);
+            let a_coast = (coast_force - resistance) / m;
+            let a_full = (full_force - resistance) / m;
+            let advance = |a: f64| (v * v + 2.0 * a * self.ds).max(0.25).sqrt();
+            let mut engine = false;
+            let mut v_next = if v < v_ref - 1e-6 || (v <= v_ref + 1e-6 && a_coast < 0.0) {
+                engine = true;
+                if a_full < 0.0 {
+                    out.drop_start_m.get_or_insert(x);
+                }
+                advance(a_full).min(v_ref.max(v))
+            } else {
+                let next = advance(a_coast);
+                if a_coast < 0.0 {
+                    // The engine catches the truck at the reference.
+                    next.max(v_ref)
+                } else {
+                    next
+                }
+            };
+            if v_next > self.v_dhsc {
+                out.brake_j += 0.5 * m * (v_next * v_next - self.v_dhsc * self.v_dhsc);
+                v_next = self.v_dhsc;
+            }
+            if matches!(policy, Policy::Coast { .. }) && !coasting_done {
+                engine_since_peak |= engine && x >= policy_after(policy);
+                if v_next > out.peak {
+                    out.peak = v_next;
+                    out.engine_before_peak |= engine_since_peak;
+                    engine_since_peak = false;
+                    out.rises_above_cc |= v_next > self.v_cc;
+                }
+            } else {
+                out.peak = out.peak.max(v_next);
+            }
+            out.min_v = out.min_v.min(v_next);
+            v = v_next;
+        }
+        out
+    }
+}
+
+fn policy_after(policy: Policy) -> f64 {
+    match policy {
+        Policy::Coast { after_m, .. } => after_m,
+        Policy::Cruise { .. } => 0.0,
     }
 }
 
@@ -23,10 +345,23 @@ impl TargetController for LookAheadCruiseControl {
     }
 
     fn command(&mut self, truck: &Truck, road: &Road, t: f64, dt: f64) -> Command {
-        self.cc.command(truck, road, t, dt)
+        if t >= self.next_plan_t {
+            self.replan(truck, road);
+            self.next_plan_t = t + self.config.replan_s - 1e-9;
+        }
+        let v_ref = match self.mode {
+            LaccMode::Cruise => self.speeds.v_cc,
+            LaccMode::Coast => self.floor_speed(),
+            LaccMode::Boost => self.speeds.v_cc + self.config.boost,
+        };
+        let traction = self.cc.drive_force(truck, v_ref, dt);
+        let brake = self.cc.brake_force(truck, self.speeds.v_dhsc, dt);
+        CruiseControl::to_command(truck, traction, brake)
     }
 
     fn reset(&mut self) {
         self.cc.reset();
+        self.mode = LaccMode::Cruise;
+        self.next_plan_t = f64::NEG_INFINITY;
     }
 }

@@ -34,8 +34,11 @@ pub struct FuelMap {
 
 impl FuelMap {
     pub fn vecto_generic() -> FuelMap {
-        FuelMap::parse(VECTO_GENERIC_12_7L, "vecto_generic40t_2015_12.73L_fuelmap_bsfc.csv")
-            .expect("bundled fuel map is valid")
+        FuelMap::parse(
+            VECTO_GENERIC_12_7L,
+            "vecto_generic40t_2015_12.73L_fuelmap_bsfc.csv",
+        )
+        .expect("bundled fuel map is valid")
     }
 
     pub fn from_csv(path: &Path) -> Result<FuelMap, FuelMapError> {
@@ -73,7 +76,9 @@ impl FuelMap {
             };
             let mut v = [0.0; 3];
             for (k, &ci) in c.iter().enumerate() {
-                let s = f.get(ci).ok_or_else(|| err(i + 1, "missing field".into()))?;
+                let s = f
+                    .get(ci)
+                    .ok_or_else(|| err(i + 1, "missing field".into()))?;
                 v[k] = s
                     .parse::<f64>()
                     .ok()
@@ -146,7 +151,8 @@ mod tests {
     }
     #[test]
     fn bad_map_names_line() {
-        let e = FuelMap::parse("n_rpm,torque_Nm,fuel_g_per_h\n600,0,1\n600,x,2\n", "m.csv").unwrap_err();
+        let e = FuelMap::parse("n_rpm,torque_Nm,fuel_g_per_h\n600,0,1\n600,x,2\n", "m.csv")
+            .unwrap_err();
         assert!(e.to_string().starts_with("m.csv:3"), "{e}");
     }
 }

@@ -285,8 +285,18 @@ impl Truck {
         }
         let y0 = [self.s, self.v];
         let (k1, _) = self.deriv(road, y0[0], y0[1], cmd);
-        let (k2, _) = self.deriv(road, y0[0] + 0.5 * dt * k1[0], y0[1] + 0.5 * dt * k1[1], cmd);
-        let (k3, _) = self.deriv(road, y0[0] + 0.5 * dt * k2[0], y0[1] + 0.5 * dt * k2[1], cmd);
+        let (k2, _) = self.deriv(
+            road,
+            y0[0] + 0.5 * dt * k1[0],
+            y0[1] + 0.5 * dt * k1[1],
+            cmd,
+        );
+        let (k3, _) = self.deriv(
+            road,
+            y0[0] + 0.5 * dt * k2[0],
+            y0[1] + 0.5 * dt * k2[1],
+            cmd,
+        );
         let (k4, _) = self.deriv(road, y0[0] + dt * k3[0], y0[1] + dt * k3[1], cmd);
         let inc = |i: usize| dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
         self.s += inc(0);

@@ -1,0 +1,416 @@
+//! The `simulate` command: one scenario, one leader and one follower; writes the time series,
+//! the leader log (in the `evaluate` format), a summary and plots. It also runs the leader once
+//! more with the other target controller so the summary shows LACC against CC on the same road.
+
+use std::path::Path;
+
+use anyhow::Context;
+use serde::Serialize;
+
+use crate::control::{self, ControllerKind};
+use crate::follow::{FollowerController, GapAcc};
+use crate::report::plot::{line_panels, Panel, Series};
+use crate::report::{ensure_dir, write_json};
+use crate::scenario::{FollowerKind, Scenario};
+use crate::sim::{
+    leader_log_rows, run_follower, run_leader, FollowerRun, FollowerStart, FollowerTotals,
+    LeaderRun, Totals,
+};
+
+/// A progress bar over the leader's distance, hidden when stderr is not a terminal.
+pub fn progress_bar(label: &str) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(1000);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {percent}% {elapsed}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    bar.set_message(label.to_string());
+    bar
+}
+
+/// Runs the scenario's leader with the given controller kind.
+pub fn leader_run(
+    sc: &Scenario,
+    kind: ControllerKind,
+    bar: Option<&indicatif::ProgressBar>,
+) -> LeaderRun {
+    let mut controller = control::make(kind, sc.speeds);
+    run_leader(
+        &sc.road,
+        sc.leader_params.clone(),
+        controller.as_mut(),
+        sc.road.start() + sc.initial_gap(),
+        sc.leader_v0(),
+        &sc.clock,
+        |f| {
+            if let Some(b) = bar {
+                b.set_position((f.clamp(0.0, 1.0) * 1000.0) as u64);
+            }
+        },
+    )
+}
+
+pub fn follower_start(sc: &Scenario) -> FollowerStart {
+    FollowerStart {
+        params: sc.follower_params.clone(),
+        gap_m: sc.initial_gap(),
+        v0: sc.leader_v0(),
+        control_dt: sc.raw.sim.control_dt_s,
+    }
+}
+
+/// Runs `controller` behind `leader` with the scenario's sensors and seed.
+pub fn follower_run(
+    sc: &Scenario,
+    leader: &LeaderRun,
+    controller: &mut dyn FollowerController,
+) -> FollowerRun {
+    run_follower(
+        &sc.road,
+        leader,
+        &follower_start(sc),
+        controller,
+        &sc.raw.sensor,
+        sc.raw.sim.seed,
+        &sc.clock,
+    )
+}
+
+/// LACC against CC on the same road and truck.
+#[derive(Debug, Clone, Serialize)]
+pub struct ControllerComparison {
+    pub cc: Totals,
+    pub lacc: Totals,
+    /// (CC - LACC) / CC.
+    pub brake_energy_reduction: f64,
+    pub fuel_change: f64,
+    pub trip_time_change: f64,
+}
+
+impl ControllerComparison {
+    pub fn new(cc: Totals, lacc: Totals) -> Self {
+        let rel = |a: f64, b: f64| if a != 0.0 { (b - a) / a } else { 0.0 };
+        ControllerComparison {
+            brake_energy_reduction: -rel(cc.brake_energy_j, lacc.brake_energy_j),
+            fuel_change: rel(cc.fuel_kg, lacc.fuel_kg),
+            // Compare times over the same distance.
+            trip_time_change: rel(1.0 / cc.mean_speed_mps, 1.0 / lacc.mean_speed_mps),
+            cc,
+            lacc,
+        }
+    }
+
+    pub fn print(&self) {
+        println!("Leader controllers on this road (same truck):");
+        println!(
+            "  {:<6} {:>10} {:>14} {:>12} {:>12}",
+            "", "fuel kg", "brake MJ", "trip time s", "mean km/h"
+        );
+        for (n, t) in [("CC", &self.cc), ("LACC", &self.lacc)] {
+            println!(
+                "  {:<6} {:>10.3} {:>14.2} {:>12.1} {:>12.2}",
+                n,
+                t.fuel_kg,
+                t.brake_energy_j / 1e6,
+                t.distance_m / t.mean_speed_mps.max(1e-9),
+                t.mean_speed_mps * 3.6
+            );
+        }
+        println!(
+            "  LACC vs CC: brake energy {:+.1} %, fuel {:+.2} %, trip time {:+.2} %",
+            -100.0 * self.brake_energy_reduction,
+            100.0 * self.fuel_change,
+            100.0 * self.trip_time_change
+        );
+    }
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    pub scenario: String,
+    pub road: String,
+    pub distance_m: f64,
+    pub duration_s: f64,
+    pub leader: VehicleSummary,
+    pub follower: VehicleSummary,
+    pub leader_controllers: ControllerComparison,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct VehicleSummary {
+    pub preset: String,
+    pub mass_kg: f64,
+    pub controller: String,
+    pub fuel_kg: f64,
+    #[serde(rename = "engine_work_J")]
+    pub engine_work_j: f64,
+    #[serde(rename = "brake_energy_J")]
+    pub brake_energy_j: f64,
+    pub mean_speed_mps: f64,
+    pub distance_m: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub min_gap_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mean_gap_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub collisions: Option<usize>,
+}
+
+impl VehicleSummary {
+    fn leader(sc: &Scenario, run: &LeaderRun) -> Self {
+        let t = &run.totals;
+        VehicleSummary {
+            preset: sc.leader_params.name.clone(),
+            mass_kg: sc.leader_params.mass_kg,
+            controller: run.controller.to_string(),
+            fuel_kg: t.fuel_kg,
+            engine_work_j: t.engine_work_j,
+            brake_energy_j: t.brake_energy_j,
+            mean_speed_mps: t.mean_speed_mps,
+            distance_m: t.distance_m,
+            min_gap_m: None,
+            mean_gap_m: None,
+            collisions: None,
+        }
+    }
+
+    pub fn follower(sc: &Scenario, run: &FollowerRun) -> Self {
+        let FollowerTotals {
+            totals: t,
+            min_gap_m,
+            mean_gap_m,
+            collisions,
+        } = run.totals;
+        VehicleSummary {
+            preset: sc.follower_params.name.clone(),
+            mass_kg: sc.follower_params.mass_kg,
+            controller: run.controller.clone(),
+            fuel_kg: t.fuel_kg,
+            engine_work_j: t.engine_work_j,
+            brake_energy_j: t.brake_energy_j,
+            mean_speed_mps: t.mean_speed_mps,
+            distance_m: t.distance_m,
+            min_gap_m: Some(min_gap_m),
+            mean_gap_m: Some(mean_gap_m),
+            collisions: Some(collisions),
+        }
+    }
+}
+
+/// Builds the scenario's follower controller.
+pub fn make_follower(sc: &Scenario) -> anyhow::Result<Box<dyn FollowerController>> {
+    match sc.raw.follower.controller {
+        FollowerKind::Acc => Ok(Box::new(GapAcc::new(
+            sc.raw.follower.desired_gap_m,
+            sc.speeds.v_cc,
+        ))),
+        FollowerKind::Mpc => anyhow::bail!(
+            "{}: follower.controller = \"mpc\" is not available in this build; use \"acc\"",
+            sc.file.display()
+        ),
+    }
+}
+
+/// Runs `simulate` and writes its outputs into `out`.
+pub fn run(scenario_path: &Path, out: &Path) -> anyhow::Result<Summary> {
+    let sc = Scenario::load(scenario_path)?;
+    let mut follower = make_follower(&sc)?;
+    let bar = progress_bar("leader");
+    let leader = leader_run(&sc, sc.raw.leader.controller, Some(&bar));
+    bar.finish_and_clear();
+    let other_kind = match sc.raw.leader.controller {
+        ControllerKind::Cc => ControllerKind::Lacc,
+        ControllerKind::Lacc => ControllerKind::Cc,
+    };
+    let other = leader_run(&sc, other_kind, None);
+    let follower_run = follower_run(&sc, &leader, follower.as_mut());
+    let (cc, lacc) = match sc.raw.leader.controller {
+        ControllerKind::Cc => (leader.totals, other.totals),
+        ControllerKind::Lacc => (other.totals, leader.totals),
+    };
+    let summary = Summary {
+        scenario: sc.name.clone(),
+        road: sc.road.name().to_string(),
+        distance_m: leader.totals.distance_m,
+        duration_s: leader.totals.duration_s,
+        leader: VehicleSummary::leader(&sc, &leader),
+        follower: VehicleSummary::follower(&sc, &follower_run),
+        leader_controllers: ControllerComparison::new(cc, lacc),
+    };
+    ensure_dir(out)?;
+    write_timeseries(&out.join("timeseries.csv"), &leader, &follower_run)?;
+    write_leader_log(
+        &out.join("leader_log.csv"),
+        &leader,
+        &follower_run,
+        sc.raw.sim.leader_log_dt_s,
+    )?;
+    write_json(&out.join("summary.json"), &summary)?;
+    write_plots(out, &sc, &leader, &follower_run)?;
+    Ok(summary)
+}
+
+pub fn write_leader_log(
+    path: &Path,
+    leader: &LeaderRun,
+    follower: &FollowerRun,
+    every_s: f64,
+) -> anyhow::Result<()> {
+    let mut w =
+        csv::Writer::from_path(path).with_context(|| format!("writing {}", path.display()))?;
+    for row in leader_log_rows(leader, follower, every_s) {
+        w.serialize(row)?;
+    }
+    w.flush()?;
+    Ok(())
+}
+
+fn write_timeseries(path: &Path, leader: &LeaderRun, follower: &FollowerRun) -> anyhow::Result<()> {
+    let mut w =
+        csv::Writer::from_path(path).with_context(|| format!("writing {}", path.display()))?;
+    let vehicle_cols = [
+        "s_m",
+        "v_mps",
+        "grade",
+        "engine_torque_Nm",
+        "traction_force_N",
+        "retarder_force_N",
+        "service_brake_force_N",
+        "gear",
+        "engine_rpm",
+        "fuel_rate_gps",
+        "accel_mps2",
+    ];
+    let mut header = vec!["t_s".to_string()];
+    for who in ["leader", "follower"] {
+        header.extend(vehicle_cols.iter().map(|c| format!("{who}_{c}")));
+    }
+    header.extend(
+        [
+            "gap_m",
+            "radar_present",
+            "radar_gap_m",
+            "radar_rel_speed_mps",
+        ]
+        .iter()
+        .map(|s| s.to_string()),
+    );
+    w.write_record(&header)?;
+    let fmt = |x: f64| format!("{x:.6}");
+    for (k, f) in follower.samples.iter().enumerate() {
+        let l = leader.at(k);
+        let mut rec = vec![fmt(l.t)];
+        for s in [l, &f.own] {
+            rec.extend([
+                fmt(s.s),
+                fmt(s.v),
+                fmt(s.grade),
+                fmt(s.engine_torque_nm),
+                fmt(s.traction_force_n),
+                fmt(s.retarder_force_n),
+                fmt(s.service_brake_force_n),
+                (s.gear + 1).to_string(),
+                fmt(s.engine_rpm),
+                fmt(s.fuel_rate_gps),
+                fmt(s.accel_mps2),
+            ]);
+        }
+        rec.extend([
+            fmt(f.gap_m),
+            (f.radar.target_present as u8).to_string(),
+            fmt(f.radar.gap_m),
+            fmt(f.radar.relative_speed_mps),
+        ]);
+        w.write_record(&rec)?;
+    }
+    w.flush()?;
+    Ok(())
+}
+
+fn write_plots(
+    out: &Path,
+    sc: &Scenario,
+    leader: &LeaderRun,
+    follower: &FollowerRun,
+) -> anyhow::Result<()> {
+    let lt: Vec<f64> = leader.samples.iter().map(|x| x.t).collect();
+    let ft: Vec<f64> = follower.samples.iter().map(|x| x.own.t).collect();
+    let lcol = |f: fn(&crate::sim::Sample) -> f64| leader.samples.iter().map(f).collect::<Vec<_>>();
+    let fcol = |f: fn(&crate::sim::Sample) -> f64| {
+        follower
+            .samples
+            .iter()
+            .map(|x| f(&x.own))
+            .collect::<Vec<_>>()
+    };
+    let kmh = |x: &crate::sim::Sample| x.v * 3.6;
+    let title = format!("{} on {}", sc.name, sc.road.name());
+    line_panels(
+        &out.join("speed.svg"),
+        &title,
+        "time [s]",
+        &[Panel {
+            y_label: "speed [km/h]",
+            series: vec![
+                Series::new("leader", &lt, &lcol(kmh)),
+                Series::new("follower", &ft, &fcol(kmh)),
+            ],
+        }],
+    )?;
+    let ls = lcol(|x| x.s / 1000.0);
+    let angle: Vec<f64> = leader.samples.iter().map(|x| x.grade.atan()).collect();
+    let elev: Vec<f64> = leader
+        .samples
+        .iter()
+        .map(|x| sc.road.elevation(x.s))
+        .collect();
+    line_panels(
+        &out.join("road.svg"),
+        &format!("Road {}", sc.road.name()),
+        "distance [km]",
+        &[
+            Panel {
+                y_label: "road angle [rad]",
+                series: vec![Series::new("alpha(s)", &ls, &angle)],
+            },
+            Panel {
+                y_label: "elevation [m]",
+                series: vec![Series::new("elevation", &ls, &elev)],
+            },
+        ],
+    )?;
+    let brake = |x: &crate::sim::Sample| -(x.retarder_force_n + x.service_brake_force_n) / 1000.0;
+    line_panels(
+        &out.join("torque.svg"),
+        &title,
+        "time [s]",
+        &[
+            Panel {
+                y_label: "engine torque [Nm]",
+                series: vec![
+                    Series::new("leader", &lt, &lcol(|x| x.engine_torque_nm)),
+                    Series::new("follower", &ft, &fcol(|x| x.engine_torque_nm)),
+                ],
+            },
+            Panel {
+                y_label: "brake force [kN]",
+                series: vec![
+                    Series::new("leader", &lt, &lcol(brake)),
+                    Series::new("follower", &ft, &fcol(brake)),
+                ],
+            },
+        ],
+    )?;
+    let gap: Vec<f64> = follower.samples.iter().map(|x| x.gap_m).collect();
+    line_panels(
+        &out.join("gap.svg"),
+        &title,
+        "time [s]",
+        &[Panel {
+            y_label: "gap [m]",
+            series: vec![Series::new("gap", &ft, &gap)],
+        }],
+    )?;
+    Ok(())
+}

@@ -1,0 +1,159 @@
+//! End-to-end checks of scenario loading and the `simulate` command.
+
+use std::path::{Path, PathBuf};
+
+use leadpredict::scenario::Scenario;
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// A scenario on a short synthetic road written next to it in a temp dir.
+fn short_scenario(dir: &Path, extra: &str) -> PathBuf {
+    let mut road = String::from("s_m,grade\n");
+    for k in 0..800 {
+        // 8 km: level, a 1 km climb at 2 %, level, a 1 km descent at -2 %, level.
+        let s = k * 10;
+        let g = match s {
+            2000..=2999 => 0.02,
+            5000..=5999 => -0.02,
+            _ => 0.0,
+        };
+        road.push_str(&format!("{s},{g}\n"));
+    }
+    std::fs::write(dir.join("road.csv"), road).unwrap();
+    let text = format!(
+        "road = \"road.csv\"\n[leader]\ncontroller = \"cc\"\n[follower]\ncontroller = \"acc\"\n{extra}"
+    );
+    let path = dir.join("scenario.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn shipped_scenarios_load() {
+    for name in ["long_haul_cc.toml", "long_haul_lacc.toml"] {
+        let sc = Scenario::load(repo().join("scenarios").join(name)).unwrap();
+        // The VECTO long-haul profile is 108.2 km.
+        assert!(
+            (sc.road.length() - 108_200.0).abs() < 200.0,
+            "{}",
+            sc.road.length()
+        );
+    }
+}
+
+#[test]
+fn simulate_writes_outputs_and_is_deterministic() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = short_scenario(dir.path(), "[sim]\nseed = 3\n");
+    let a = leadpredict::simulate::run(&sc, &dir.path().join("a")).unwrap();
+    let b = leadpredict::simulate::run(&sc, &dir.path().join("b")).unwrap();
+    for f in [
+        "timeseries.csv",
+        "leader_log.csv",
+        "summary.json",
+        "speed.svg",
+        "road.svg",
+        "torque.svg",
+        "gap.svg",
+    ] {
+        assert!(dir.path().join("a").join(f).exists(), "{f} missing");
+    }
+    let read = |d: &str, f: &str| std::fs::read_to_string(dir.path().join(d).join(f)).unwrap();
+    assert_eq!(read("a", "timeseries.csv"), read("b", "timeseries.csv"));
+    assert_eq!(read("a", "leader_log.csv"), read("b", "leader_log.csv"));
+    assert_eq!(a.follower.fuel_kg, b.follower.fuel_kg);
+    // The leader drives the road minus the initial gap; the follower keeps a positive gap.
+    assert!(
+        (a.distance_m - (8000.0 - 24.0)).abs() < 30.0,
+        "{}",
+        a.distance_m
+    );
+    assert!(a.follower.min_gap_m.unwrap() > 0.0);
+    let json: serde_json::Value = serde_json::from_str(&read("a", "summary.json")).unwrap();
+    for key in [
+        "fuel_kg",
+        "engine_work_J",
+        "brake_energy_J",
+        "mean_speed_mps",
+    ] {
+        assert!(json["leader"][key].is_number(), "leader.{key}");
+        assert!(json["follower"][key].is_number(), "follower.{key}");
+    }
+    assert!(json["follower"]["min_gap_m"].is_number());
+    assert!(json["distance_m"].is_number() && json["duration_s"].is_number());
+    // The leader log is in the `evaluate` format.
+    let log = read("a", "leader_log.csv");
+    assert!(log.starts_with("t_s,position_m,speed_mps,true_speed_mps,controller\n"));
+    // A different seed changes the sensor noise and so the log.
+    let sc2 = short_scenario(dir.path(), "[sim]\nseed = 4\n");
+    leadpredict::simulate::run(&sc2, &dir.path().join("c")).unwrap();
+    assert_ne!(read("a", "leader_log.csv"), read("c", "leader_log.csv"));
+}
+
+#[test]
+fn bad_road_file_names_file_and_line_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let sc = short_scenario(dir.path(), "");
+    std::fs::write(
+        dir.path().join("road.csv"),
+        "s_m,grade\n0,0.01\n10,0.02\n5,0.0\n",
+    )
+    .unwrap();
+    let out = dir.path().join("out");
+    let err = leadpredict::simulate::run(&sc, &out)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("road.csv:4"), "{err}");
+    assert!(!out.exists());
+    std::fs::write(dir.path().join("road.csv"), "s_m,slope\n0,0.01\n").unwrap();
+    let err = leadpredict::simulate::run(&sc, &out)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("road.csv:1") && err.contains("grade"), "{err}");
+    assert!(!out.exists());
+}
+
+#[test]
+fn bad_scenario_names_the_field_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let cases = [
+        ("[leader]\nspeed = 3\n", "speed"),
+        ("[sim]\ndt_s = -1\n", "sim.dt_s"),
+        ("[sim]\ndt_s = \"fast\"\n", "dt_s"),
+        ("[sensor]\nradar_speed_std = -0.1\n", "radar_speed_std"),
+        ("[bogus]\nx = 1\n", "bogus"),
+    ];
+    for (extra, field) in cases {
+        // Splice the extra lines into the matching section (or append a new one).
+        let sc = short_scenario(dir.path(), extra);
+        let text = std::fs::read_to_string(&sc).unwrap();
+        let fixed = if extra.starts_with("[leader]") {
+            text.replacen("[leader]\ncontroller = \"cc\"\n", "", 1)
+                .replace("[leader]\nspeed", "[leader]\ncontroller = \"cc\"\nspeed")
+        } else {
+            text
+        };
+        std::fs::write(&sc, fixed).unwrap();
+        let err = leadpredict::simulate::run(&sc, &out)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains(field), "expected `{field}` in: {err}");
+        assert!(err.contains("scenario.toml"), "{err}");
+        assert!(!out.exists());
+    }
+    let sc = short_scenario(dir.path(), "");
+    let text = std::fs::read_to_string(&sc)
+        .unwrap()
+        .replace("[leader]\n", "[leader]\npreset = \"bus\"\n");
+    std::fs::write(&sc, text).unwrap();
+    let err = leadpredict::simulate::run(&sc, &out)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("leader.preset") && err.contains("vecto40t"),
+        "{err}"
+    );
+}
