@@ -12,3 +12,6 @@ pub mod sim;
 pub mod simulate;
 pub mod sysid;
 pub mod vehicle;
+pub mod mpc;
+pub mod evaluate;
+pub mod study;

@@ -3,8 +3,6 @@
 
 use std::fmt::Write as _;
 
-use crate::fmi2::Status;
-
 /// `causality` of a variable. `initial` follows from it: parameters are `exact`, outputs
 /// `calculated`, inputs carry a start value without an `initial` attribute.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -557,5 +555,3 @@ impl Values {
     }
 }
 
-/// Convenience for models: an error status with its message.
-pub type StepResult = Result<(), (Status, String)>;

@@ -17,6 +17,7 @@ pub struct UnitDefinition {
 const UNITS: &[UnitDefinition] = &[
     unit("1", 0, 0, 0, 0, 1.0),
     unit("m", 0, 1, 0, 0, 1.0),
+    unit("m2", 0, 2, 0, 0, 1.0),
     unit("s", 0, 0, 1, 0, 1.0),
     unit("kg", 1, 0, 0, 0, 1.0),
     unit("g", 1, 0, 0, 0, 1e-3),

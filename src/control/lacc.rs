@@ -54,6 +54,9 @@ pub struct LaccConfig {
     pub replan_s: f64,
     /// Deepest speed dip allowed below v_CC while coasting before a downhill [m/s].
     pub max_dip: f64,
+    /// Deepest dip allowed when the downhill needs braking anyway [m/s]: coasting there only
+    /// shortens the braking, so a shallow dip keeps the trip time.
+    pub max_dip_braking: f64,
     /// Coasting aims for a peak this far below v_DHSC [m/s].
     pub peak_margin: f64,
     /// Pre-acceleration above v_CC before an uphill [m/s] (0 disables it).
@@ -71,6 +74,7 @@ impl Default for LaccConfig {
             plan_ds_m: 20.0,
             replan_s: 1.0,
             max_dip: 16.0 * KMH,
+            max_dip_braking: 6.0 * KMH,
             peak_margin: 1.0 * KMH,
             boost: 3.0 * KMH,
             uphill_drop: 3.0 * KMH,
@@ -231,6 +235,10 @@ struct Outcome {
     rises_above_cc: bool,
     /// Lowest speed [m/s].
     min_v: f64,
+    /// Lowest speed before the peak [m/s].
+    min_before_peak: f64,
+    /// Whether the coast phase ended inside the preview (the downhill is fully seen).
+    coast_ended: bool,
     /// Distance ahead where the engine first runs at full load and still loses speed [m].
     drop_start_m: Option<f64>,
 }
@@ -258,6 +266,8 @@ impl Lookahead<'_> {
             engine_before_peak: false,
             rises_above_cc: false,
             min_v: v,
+            min_before_peak: v,
+            coast_ended: false,
             drop_start_m: None,
         };
         let mut engine_since_peak = false;
@@ -319,6 +329,7 @@ impl Lookahead<'_> {
                 if v_next > out.peak {
                     out.peak = v_next;
                     out.engine_before_peak |= engine_since_peak;
+                    out.min_before_peak = out.min_v;
                     engine_since_peak = false;
                     out.rises_above_cc |= v_next > self.v_cc;
                 }
@@ -328,6 +339,7 @@ impl Lookahead<'_> {
             out.min_v = out.min_v.min(v_next);
             v = v_next;
         }
+        out.coast_ended = coasting_done;
         out
     }
 }

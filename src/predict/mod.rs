@@ -5,8 +5,11 @@
 //! horizon, obtained by integrating its own predicted speed along the road map. Until it is trained
 //! enough to be trusted it falls back to constant speed.
 
+pub mod arx;
 pub mod constant;
 pub mod perfect;
+pub mod switched_arx;
+pub mod switched_greybox;
 
 use std::sync::Arc;
 
@@ -15,6 +18,9 @@ use crate::road::Road;
 
 pub use constant::ConstantSpeed;
 pub use perfect::PerfectInformation;
+pub use arx::ArxPredictor;
+pub use switched_arx::SwitchedArx;
+pub use switched_greybox::SwitchedGreybox;
 
 /// One sample of the leader as the observer sees it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -139,3 +145,21 @@ pub trait Predictor: Send {
 
 /// The road map every predictor integrates along.
 pub type RoadMap = Arc<Road>;
+
+/// Names accepted by [`make`].
+pub const PREDICTOR_NAMES: [&str; 4] = ["constant", "arx", "switched_arx", "switched_greybox"];
+
+/// Builds a predictor by name with its default configuration (`perfect` needs the true
+/// trajectory and is built directly with [`PerfectInformation::new`]).
+pub fn make(name: &str, road: Arc<Road>) -> Result<Box<dyn Predictor>, String> {
+    match name {
+        "constant" => Ok(Box::new(ConstantSpeed::new())),
+        "arx" => Ok(Box::new(ArxPredictor::new(road))),
+        "switched_arx" => Ok(Box::new(SwitchedArx::new(road))),
+        "switched_greybox" => Ok(Box::new(SwitchedGreybox::new(road))),
+        _ => Err(format!(
+            "unknown predictor `{name}`; valid names: {}",
+            PREDICTOR_NAMES.join(", ")
+        )),
+    }
+}

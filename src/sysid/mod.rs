@@ -6,8 +6,10 @@ pub mod arx;
 pub mod least_squares;
 pub mod metrics;
 pub mod peaks;
+pub mod samples;
 
 pub use arx::{Arx, ArxOrders};
 pub use least_squares::{least_squares, LsError, NormalEquations};
 pub use metrics::{nrmse, rmse};
 pub use peaks::{find_prominent, Extremum, ExtremumKind};
+pub use samples::{UniformSample, UniformSamples};

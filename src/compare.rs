@@ -1,0 +1,338 @@
+//! The `compare` command (the thesis' Table 5.3): the same leader, the same seed, and the MPC
+//! follower fed three ways — the constant-speed assumption, a predictor, and perfect information.
+
+use std::path::Path;
+use std::sync::Arc;
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::control::ControllerKind;
+use crate::follow::{FollowerController, FollowerInput};
+use crate::mpc::{MpcConfig, MpcFollower};
+use crate::predict::{self, ConstantSpeed, PerfectInformation, Predictor, Trajectory};
+use crate::report::plot::{line_panels, Panel, Series};
+use crate::report::{ensure_dir, write_json};
+use crate::road::Road;
+use crate::scenario::Scenario;
+use crate::sim::{FollowerRun, LeaderRun};
+use crate::simulate::{follower_run, leader_run};
+use crate::vehicle::{Command, Truck};
+
+/// Diesel density [kg/L] (EN 590 reference fuel, as VECTO uses).
+pub const DIESEL_KG_PER_L: f64 = 0.836;
+
+/// How the follower's MPC learns the leader's future.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Mode {
+    Constant,
+    Predictor,
+    Perfect,
+}
+
+impl Mode {
+    pub const ALL: [Mode; 3] = [Mode::Constant, Mode::Predictor, Mode::Perfect];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Mode::Constant => "constant",
+            Mode::Predictor => "predictor",
+            Mode::Perfect => "perfect",
+        }
+    }
+}
+
+/// Wraps a follower to record its predictions' errors against the truth and its solve times.
+struct Recorder<'a> {
+    inner: Box<dyn FollowerController + 'a>,
+    leader: &'a LeaderRun,
+    truth_t: Vec<f64>,
+    sq_error: f64,
+    points: usize,
+    solve_ms: Vec<f64>,
+}
+
+impl<'a> Recorder<'a> {
+    fn record(&mut self, p: &Trajectory) {
+        let dt = self.leader.samples.get(1).map(|s| s.t).unwrap_or(1.0);
+        for (t, v) in p.t.iter().zip(&p.v) {
+            let k = (t / dt).round() as usize;
+            if k < self.leader.samples.len() && (self.truth_t[k] - t).abs() < 0.5 * dt {
+                self.sq_error += (v - self.leader.samples[k].v).powi(2);
+                self.points += 1;
+            }
+        }
+    }
+}
+
+impl FollowerController for Recorder<'_> {
+    fn name(&self) -> &'static str {
+        self.inner.name()
+    }
+
+    fn command(&mut self, input: &FollowerInput, truck: &Truck, road: &Road, dt: f64) -> Command {
+        let cmd = self.inner.command(input, truck, road, dt);
+        if let Some(ms) = self.inner.last_solve_ms() {
+            self.solve_ms.push(ms);
+        }
+        if let Some(p) = self.inner.last_prediction().cloned() {
+            self.record(&p);
+        }
+        cmd
+    }
+}
+
+/// One row of the comparison.
+#[derive(Debug, Clone, Serialize)]
+pub struct ModeResult {
+    pub mode: Mode,
+    pub predictor: String,
+    pub fuel_kg: f64,
+    pub fuel_l_per_100km: f64,
+    #[serde(rename = "engine_work_J")]
+    pub engine_work_j: f64,
+    #[serde(rename = "brake_energy_J")]
+    pub brake_energy_j: f64,
+    pub min_gap_m: f64,
+    pub mean_gap_m: f64,
+    pub collisions: usize,
+    /// RMSE of the leader speed predictions the MPC used, over all horizon points [m/s].
+    pub prediction_rmse_mps: f64,
+    pub mpc_solve_ms_median: f64,
+    pub mpc_solve_ms_p99: f64,
+    /// (fuel_constant - fuel_mode) / fuel_constant.
+    pub fuel_saving_vs_constant: f64,
+    pub distance_m: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct CompareReport {
+    pub scenario: String,
+    pub leader_controller: ControllerKind,
+    pub desired_gap_m: f64,
+    pub safe_gap_m: f64,
+    pub follower_mass_kg: f64,
+    pub leader_mass_kg: f64,
+    pub modes: Vec<ModeResult>,
+    /// (fuel_constant - fuel_predictor) / (fuel_constant - fuel_perfect).
+    pub savings_fraction_of_perfect: f64,
+}
+
+impl CompareReport {
+    pub fn mode(&self, m: Mode) -> &ModeResult {
+        self.modes.iter().find(|r| r.mode == m).expect("all modes run")
+    }
+
+    pub fn print(&self) {
+        println!(
+            "{}: {} leader {:.0} t, follower {:.0} t, desired gap {:.0} m, safe gap {:.0} m",
+            self.scenario,
+            self.leader_controller.as_str().to_uppercase(),
+            self.leader_mass_kg / 1000.0,
+            self.follower_mass_kg / 1000.0,
+            self.desired_gap_m,
+            self.safe_gap_m
+        );
+        println!(
+            "{:<10} {:<16} {:>9} {:>8} {:>11} {:>10} {:>8} {:>8} {:>5} {:>9} {:>9} {:>8}",
+            "mode", "predictor", "fuel kg", "L/100km", "engine MJ", "brake MJ", "min gap", "mean gap",
+            "coll", "pred RMSE", "solve ms", "saving"
+        );
+        for r in &self.modes {
+            println!(
+                "{:<10} {:<16} {:>9.3} {:>8.2} {:>11.2} {:>10.2} {:>8.2} {:>8.2} {:>5} {:>9.3} {:>9.2} {:>7.2}%",
+                r.mode.as_str(),
+                r.predictor,
+                r.fuel_kg,
+                r.fuel_l_per_100km,
+                r.engine_work_j / 1e6,
+                r.brake_energy_j / 1e6,
+                r.min_gap_m,
+                r.mean_gap_m,
+                r.collisions,
+                r.prediction_rmse_mps,
+                r.mpc_solve_ms_median,
+                100.0 * r.fuel_saving_vs_constant
+            );
+        }
+        println!(
+            "predictor reaches {:.0} % of the perfect-information saving (thesis: 2.0/3.6 = 56 %)",
+            100.0 * self.savings_fraction_of_perfect
+        );
+    }
+}
+
+fn percentile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let i = ((sorted.len() - 1) as f64 * q).round() as usize;
+    sorted[i]
+}
+
+/// The follower of one mode.
+pub fn follower_for(
+    sc: &Scenario,
+    mode: Mode,
+    leader: &LeaderRun,
+    road: &Arc<Road>,
+) -> anyhow::Result<MpcFollower> {
+    let predictor: Box<dyn Predictor> = match mode {
+        Mode::Constant => Box::new(ConstantSpeed::new()),
+        Mode::Predictor => predict::make(&sc.raw.follower.predictor, road.clone())
+            .map_err(|e| anyhow::anyhow!("{}: follower.predictor: {e}", sc.file.display()))?,
+        Mode::Perfect => Box::new(PerfectInformation::new(Arc::new(leader.truth()))),
+    };
+    let config = mpc_config(sc)?;
+    Ok(MpcFollower::new(
+        config,
+        predictor,
+        road.clone(),
+        &sc.follower_params,
+    ))
+}
+
+/// The scenario's `[mpc]` table with the follower's desired gap.
+pub fn mpc_config(sc: &Scenario) -> anyhow::Result<MpcConfig> {
+    let mut config: MpcConfig = sc
+        .raw
+        .mpc
+        .clone()
+        .try_into()
+        .map_err(|e| anyhow::anyhow!("{}: [mpc]: {e}", sc.file.display()))?;
+    config.desired_gap_m = sc.raw.follower.desired_gap_m;
+    Ok(config)
+}
+
+/// Runs one mode and summarises it.
+pub fn run_mode(sc: &Scenario, leader: &LeaderRun, road: &Arc<Road>, mode: Mode) -> anyhow::Result<(ModeResult, FollowerRun)> {
+    let follower = follower_for(sc, mode, leader, road)?;
+    let predictor = match mode {
+        Mode::Predictor => sc.raw.follower.predictor.clone(),
+        m => m.as_str().to_string(),
+    };
+    let mut rec = Recorder {
+        inner: Box::new(follower),
+        leader,
+        truth_t: leader.samples.iter().map(|s| s.t).collect(),
+        sq_error: 0.0,
+        points: 0,
+        solve_ms: Vec::new(),
+    };
+    let run = follower_run(sc, leader, &mut rec);
+    let mut ms = rec.solve_ms.clone();
+    ms.sort_by(|a, b| a.total_cmp(b));
+    let t = run.totals;
+    let result = ModeResult {
+        mode,
+        predictor,
+        fuel_kg: t.totals.fuel_kg,
+        fuel_l_per_100km: t.totals.fuel_kg / DIESEL_KG_PER_L / (t.totals.distance_m / 100_000.0),
+        engine_work_j: t.totals.engine_work_j,
+        brake_energy_j: t.totals.brake_energy_j,
+        min_gap_m: t.min_gap_m,
+        mean_gap_m: t.mean_gap_m,
+        collisions: t.collisions,
+        prediction_rmse_mps: (rec.sq_error / rec.points.max(1) as f64).sqrt(),
+        mpc_solve_ms_median: percentile(&ms, 0.5),
+        mpc_solve_ms_p99: percentile(&ms, 0.99),
+        fuel_saving_vs_constant: 0.0,
+        distance_m: t.totals.distance_m,
+    };
+    Ok((result, run))
+}
+
+/// Runs the three modes (in parallel) against one leader run.
+pub fn compare(sc: &Scenario, leader: &LeaderRun) -> anyhow::Result<(CompareReport, Vec<FollowerRun>)> {
+    let road = Arc::new(sc.road.clone());
+    let results: Vec<(ModeResult, FollowerRun)> = Mode::ALL
+        .par_iter()
+        .map(|&m| run_mode(sc, leader, &road, m))
+        .collect::<anyhow::Result<_>>()?;
+    let (mut modes, runs): (Vec<_>, Vec<_>) = results.into_iter().unzip();
+    let fuel = |m: Mode, modes: &[ModeResult]| modes.iter().find(|r| r.mode == m).unwrap().fuel_kg;
+    let base = fuel(Mode::Constant, &modes);
+    let perfect = fuel(Mode::Perfect, &modes);
+    let pred = fuel(Mode::Predictor, &modes);
+    for r in &mut modes {
+        r.fuel_saving_vs_constant = (base - r.fuel_kg) / base;
+    }
+    let config = mpc_config(sc)?;
+    let report = CompareReport {
+        scenario: sc.name.clone(),
+        leader_controller: leader.controller,
+        desired_gap_m: sc.raw.follower.desired_gap_m,
+        safe_gap_m: config.safe_gap_m(),
+        follower_mass_kg: sc.follower_params.mass_kg,
+        leader_mass_kg: sc.leader_params.mass_kg,
+        modes,
+        savings_fraction_of_perfect: (base - pred) / (base - perfect),
+    };
+    Ok((report, runs))
+}
+
+/// `leadpredict compare SCENARIO --out DIR`.
+pub fn run(scenario_path: &Path, out: &Path) -> anyhow::Result<CompareReport> {
+    let sc = Scenario::load(scenario_path)?;
+    mpc_config(&sc)?;
+    let leader = leader_run(&sc, sc.raw.leader.controller, None);
+    let (report, runs) = compare(&sc, &leader)?;
+    ensure_dir(out)?;
+    write_json(&out.join("compare.json"), &report)?;
+    write_plots(out, &sc, &leader, &report, &runs)?;
+    Ok(report)
+}
+
+fn write_plots(
+    out: &Path,
+    sc: &Scenario,
+    leader: &LeaderRun,
+    report: &CompareReport,
+    runs: &[FollowerRun],
+) -> anyhow::Result<()> {
+    let lt: Vec<f64> = leader.samples.iter().map(|s| s.t).collect();
+    let lv: Vec<f64> = leader.samples.iter().map(|s| s.v).collect();
+    let mut speed = vec![Series::new("leader", &lt, &lv)];
+    let mut gaps = Vec::new();
+    let mut torque = Vec::new();
+    let mut brake = Vec::new();
+    let names: Vec<String> = report.modes.iter().map(|r| format!("follower ({})", r.mode.as_str())).collect();
+    for (run, name) in runs.iter().zip(&names) {
+        let t: Vec<f64> = run.samples.iter().map(|s| s.own.t).collect();
+        let v: Vec<f64> = run.samples.iter().map(|s| s.own.v).collect();
+        let g: Vec<f64> = run.samples.iter().map(|s| s.gap_m).collect();
+        let f: Vec<f64> = run.samples.iter().map(|s| s.own.traction_force_n / 1000.0).collect();
+        let b: Vec<f64> = run
+            .samples
+            .iter()
+            .map(|s| (s.own.retarder_force_n + s.own.service_brake_force_n) / 1000.0)
+            .collect();
+        speed.push(Series::new(name, &t, &v));
+        gaps.push(Series::new(name, &t, &g));
+        torque.push(Series::new(name, &t, &f));
+        brake.push(Series::new(name, &t, &b));
+    }
+    let title = format!("{} ({} leader)", sc.name, leader.controller.as_str().to_uppercase());
+    let angle: Vec<f64> = leader.samples.iter().map(|s| s.grade.atan()).collect();
+    line_panels(
+        &out.join("compare_speed_gap.svg"),
+        &title,
+        "time [s]",
+        &[
+            Panel { y_label: "speed [m/s]", series: speed },
+            Panel { y_label: "gap [m]", series: gaps },
+            Panel { y_label: "road angle [rad]", series: vec![Series::new("alpha", &lt, &angle)] },
+        ],
+    )?;
+    line_panels(
+        &out.join("compare_forces.svg"),
+        &title,
+        "time [s]",
+        &[
+            Panel { y_label: "traction force [kN]", series: torque },
+            Panel { y_label: "brake force [kN]", series: brake },
+        ],
+    )?;
+    Ok(())
+}

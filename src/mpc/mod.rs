@@ -1,0 +1,673 @@
+//! The fuel-saving follower: a QP model predictive controller (section 5.3.9 of the thesis, after
+//! its reference [9]) fed with the leader's predicted trajectory from any [`Predictor`].
+//!
+//! Every control step the follower turns radar and GPS into an [`Observation`] of the leader
+//! (`s_leader = own position + radar gap + leader_length_m`, `v_leader = own speed + relative
+//! speed`; positions are front bumpers, so `gap = s_leader - s_follower - leader_length_m`; with
+//! the default length 0 the position difference is the gap) and feeds its predictor. Every
+//! `solve_interval_s` it solves the QP of [`qp`] over the horizon and holds the plan's first
+//! forces until the next solve.
+//!
+//! Safety outside the QP ([`FallbackReason`]): a gap law that never accelerates and brakes at
+//! least as hard as kinematics demand takes over when the radar gap is below the safe distance,
+//! when the QP fails or is infeasible, or when the leader has been out of sight longer than
+//! `dropout_hold_s`. During a shorter dropout the last prediction is propagated in time, and the
+//! QP's minimum-gap constraint guards against the leader braking at `dropout_leader_decel_mps2`
+//! since it was last seen. Nothing here panics; every failure is a readable [`MpcStatus`].
+
+pub mod qp;
+
+use std::sync::Arc;
+
+use serde::{Deserialize, Serialize};
+
+use crate::follow::{FollowerController, FollowerInput};
+use crate::predict::{Horizon, Observation, Predictor, Trajectory};
+use crate::road::Road;
+use crate::vehicle::{Command, Truck, TruckParams};
+
+pub use qp::{Grid, MpcQp, MpcWeights, QpInstance, QpPlan, QpResult, QpSettings, QpStatus};
+
+/// MPC settings, as carried by scenario files (`[follower.mpc]` or similar).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MpcConfig {
+    /// Desired bumper-to-bumper gap [m] (thesis: 24 m).
+    pub desired_gap_m: f64,
+    /// Safe distance as a fraction of the desired gap: the QP's soft minimum gap and the
+    /// threshold of the emergency law.
+    pub min_gap_fraction: f64,
+    /// Length added to the radar gap to get the leader's (front bumper) position [m].
+    pub leader_length_m: f64,
+    /// Horizon [s] (thesis: 150 steps of 1 s).
+    pub horizon_s: f64,
+    /// Step of the fine part of the grid [s].
+    pub dt_s: f64,
+    /// Length of the fine part [s]; after it steps are `coarse_dt_s`.
+    pub fine_horizon_s: f64,
+    /// Step of the coarse part [s]; equal to `dt_s` for the full-resolution QP.
+    pub coarse_dt_s: f64,
+    /// Time between QP solves [s]; the first planned forces are held in between.
+    pub solve_interval_s: f64,
+    /// Legal speed limit of the follower [m/s] (EU truck limiter 90 km/h).
+    pub v_max_mps: f64,
+    pub weights: MpcWeights,
+    /// How long a lost radar target is replaced by the propagated prediction [s].
+    pub dropout_hold_s: f64,
+    /// Leader deceleration guarded against while the radar is blind [m/s^2] (0: trust the prediction).
+    pub dropout_leader_decel_mps2: f64,
+    /// Deceleration when the target is lost for longer than the hold [m/s^2].
+    pub lost_target_decel_mps2: f64,
+    /// Gains of the emergency gap law: on gap error [1/s^2] and relative speed [1/s].
+    pub emergency_k_gap: f64,
+    pub emergency_k_speed: f64,
+    /// Gap at which the emergency law aims to have matched the leader's speed [m].
+    pub emergency_floor_m: f64,
+    /// The emergency law hands back to the QP once the gap exceeds the safe distance by this [m].
+    pub emergency_exit_margin_m: f64,
+    /// Clarabel iteration limit and tolerance.
+    pub max_iter: u32,
+    pub tolerance: f64,
+}
+
+impl Default for MpcConfig {
+    fn default() -> Self {
+        MpcConfig {
+            desired_gap_m: 24.0,
+            min_gap_fraction: 0.5,
+            leader_length_m: 0.0,
+            horizon_s: 150.0,
+            dt_s: 1.0,
+            fine_horizon_s: 150.0,
+            coarse_dt_s: 1.0,
+            solve_interval_s: 1.0,
+            v_max_mps: 25.0,
+            weights: MpcWeights::default(),
+            dropout_hold_s: 8.0,
+            dropout_leader_decel_mps2: 3.0,
+            lost_target_decel_mps2: 0.5,
+            emergency_k_gap: 0.2,
+            emergency_k_speed: 1.0,
+            emergency_floor_m: 2.0,
+            emergency_exit_margin_m: 2.0,
+            max_iter: 60,
+            tolerance: 1e-7,
+        }
+    }
+}
+
+impl MpcConfig {
+    /// The plain formulation: 150 uniform steps of 1 s.
+    pub fn full_resolution() -> MpcConfig {
+        MpcConfig {
+            fine_horizon_s: 150.0,
+            coarse_dt_s: 1.0,
+            ..MpcConfig::default()
+        }
+    }
+
+    pub fn safe_gap_m(&self) -> f64 {
+        self.min_gap_fraction * self.desired_gap_m
+    }
+
+    pub fn grid(&self) -> Grid {
+        Grid::new(
+            self.horizon_s,
+            self.dt_s,
+            self.fine_horizon_s,
+            self.coarse_dt_s,
+        )
+    }
+
+    /// Checks ranges; the message names the field.
+    pub fn validate(&self) -> Result<(), String> {
+        let positive = [
+            ("desired_gap_m", self.desired_gap_m),
+            ("horizon_s", self.horizon_s),
+            ("dt_s", self.dt_s),
+            ("coarse_dt_s", self.coarse_dt_s),
+            ("solve_interval_s", self.solve_interval_s),
+            ("v_max_mps", self.v_max_mps),
+            ("tolerance", self.tolerance),
+        ];
+        for (name, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("mpc.{name} = {v} must be finite and > 0"));
+            }
+        }
+        let nonneg = [
+            ("leader_length_m", self.leader_length_m),
+            ("fine_horizon_s", self.fine_horizon_s),
+            ("dropout_hold_s", self.dropout_hold_s),
+            ("dropout_leader_decel_mps2", self.dropout_leader_decel_mps2),
+            ("lost_target_decel_mps2", self.lost_target_decel_mps2),
+            ("emergency_k_gap", self.emergency_k_gap),
+            ("emergency_k_speed", self.emergency_k_speed),
+            ("emergency_floor_m", self.emergency_floor_m),
+            ("emergency_exit_margin_m", self.emergency_exit_margin_m),
+        ];
+        for (name, v) in nonneg {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("mpc.{name} = {v} must be finite and >= 0"));
+            }
+        }
+        if !(self.min_gap_fraction > 0.0 && self.min_gap_fraction < 1.0) {
+            return Err(format!(
+                "mpc.min_gap_fraction = {} must be in (0, 1)",
+                self.min_gap_fraction
+            ));
+        }
+        if self.horizon_s / self.dt_s.min(self.coarse_dt_s) > 2000.0 {
+            return Err("mpc: horizon_s / dt_s gives more than 2000 steps".into());
+        }
+        let w = &self.weights;
+        let weights = [
+            ("fuel", w.fuel),
+            ("brake", w.brake),
+            ("brake_quad", w.brake_quad),
+            ("gap", w.gap),
+            ("smooth", w.smooth),
+            ("regularisation", w.regularisation),
+            ("slack_lin", w.slack_lin),
+            ("slack_quad", w.slack_quad),
+            ("terminal_speed", w.terminal_speed),
+            ("terminal_gap", w.terminal_gap),
+        ];
+        for (name, v) in weights {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("mpc.weights.{name} = {v} must be finite and >= 0"));
+            }
+        }
+        if w.regularisation <= 0.0 || w.slack_quad <= 0.0 {
+            return Err("mpc.weights.regularisation and slack_quad must be > 0".into());
+        }
+        Ok(())
+    }
+}
+
+/// Why the safety law, not the QP plan, drives the truck.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FallbackReason {
+    /// The radar (or the propagated estimate while blind) reports a gap below the safe distance.
+    GapBelowSafe,
+    /// The last QP failed or was infeasible.
+    QpFailed,
+    /// No leader seen yet, or not for longer than the dropout hold.
+    TargetLost,
+    /// The predictor returned no trajectory.
+    NoPrediction,
+}
+
+/// What the MPC did at the last control step.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct MpcStatus {
+    pub t: f64,
+    /// Status of the most recent QP solve (None before the first).
+    pub qp: Option<QpStatus>,
+    /// Wall time of the most recent solve [ms] and its interior-point iterations.
+    pub solve_ms: f64,
+    pub iterations: u32,
+    /// Largest minimum-gap slack in the most recent plan [m].
+    pub slack_m: f64,
+    /// Set when the safety law drives the truck.
+    pub fallback: Option<FallbackReason>,
+    /// Whether the radar saw the leader at this step.
+    pub target_present: bool,
+    /// Seconds since the leader was last seen (0 when seen now).
+    pub dropout_s: f64,
+}
+
+/// The last plan in absolute time.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Plan {
+    /// Time of the solve [s].
+    pub t0: f64,
+    pub qp: QpPlan,
+    /// The leader prediction the plan was made for, on the plan's grid (absolute times).
+    pub leader: Trajectory,
+}
+
+impl Plan {
+    /// Planned speed at absolute time `t` [m/s] (the reference speed).
+    pub fn speed_at(&self, t: f64) -> f64 {
+        interp_clamped(&self.qp.tau, &self.qp.v, t - self.t0)
+    }
+
+    /// Planned gap at absolute time `t` [m].
+    pub fn gap_at(&self, t: f64) -> f64 {
+        interp_clamped(&self.qp.tau, &self.qp.gap, t - self.t0)
+    }
+}
+
+fn interp_clamped(x: &[f64], y: &[f64], at: f64) -> f64 {
+    if x.is_empty() || x.len() != y.len() {
+        return f64::NAN;
+    }
+    if at <= x[0] {
+        return y[0];
+    }
+    let i = x.partition_point(|&q| q <= at);
+    if i >= x.len() {
+        return y[y.len() - 1];
+    }
+    let w = (at - x[i - 1]) / (x[i] - x[i - 1]);
+    y[i - 1] + w * (y[i] - y[i - 1])
+}
+
+/// Position and speed of a trajectory at `t`, extrapolated at the end speed past its end.
+fn sample_trajectory(tr: &Trajectory, t: f64) -> (f64, f64) {
+    let n = tr.len();
+    if t <= tr.t[0] {
+        return (tr.s[0] - tr.v[0] * (tr.t[0] - t), tr.v[0]);
+    }
+    if t >= tr.t[n - 1] {
+        return (tr.s[n - 1] + tr.v[n - 1] * (t - tr.t[n - 1]), tr.v[n - 1]);
+    }
+    (tr.position_at(t), tr.speed_at(t))
+}
+
+/// The forces held between solves [N].
+#[derive(Debug, Clone, Copy, Default)]
+struct Forces {
+    traction: f64,
+    drag: f64,
+    brake: f64,
+}
+
+/// The leader when it was last seen.
+#[derive(Debug, Clone, Copy)]
+struct Sighting {
+    t: f64,
+    obs: Observation,
+}
+
+/// The MPC follower behind [`FollowerController`].
+pub struct MpcFollower {
+    config: MpcConfig,
+    predictor: Box<dyn Predictor>,
+    road: Arc<Road>,
+    qp: MpcQp,
+    horizon: Horizon,
+    last_seen: Option<Sighting>,
+    next_solve_t: f64,
+    forces: Forces,
+    u_prev_n: f64,
+    plan: Option<Plan>,
+    prediction: Trajectory,
+    status: MpcStatus,
+    in_emergency: bool,
+    solve_times_ms: Vec<f64>,
+    record: Option<Vec<QpInstance>>,
+}
+
+impl MpcFollower {
+    /// A follower for a truck with `params`. An invalid config is replaced field-wise by nothing:
+    /// call [`MpcConfig::validate`] first to report errors; here out-of-range values are clamped
+    /// by the QP (it never panics).
+    pub fn new(
+        config: MpcConfig,
+        predictor: Box<dyn Predictor>,
+        road: Arc<Road>,
+        params: &TruckParams,
+    ) -> MpcFollower {
+        let grid = config.grid();
+        let settings = QpSettings {
+            desired_gap_m: config.desired_gap_m,
+            min_gap_m: config.safe_gap_m(),
+            v_max_mps: config.v_max_mps,
+            weights: config.weights.clone(),
+            max_iter: config.max_iter,
+            tolerance: config.tolerance,
+        };
+        let horizon = Horizon {
+            length_s: (config.horizon_s + config.dropout_hold_s + config.solve_interval_s).ceil(),
+            dt: 1.0,
+        };
+        MpcFollower {
+            qp: MpcQp::new(grid, settings, params.clone()),
+            config,
+            predictor,
+            road,
+            horizon,
+            last_seen: None,
+            next_solve_t: f64::NEG_INFINITY,
+            forces: Forces::default(),
+            u_prev_n: 0.0,
+            plan: None,
+            prediction: Trajectory::default(),
+            status: MpcStatus {
+                t: 0.0,
+                qp: None,
+                solve_ms: 0.0,
+                iterations: 0,
+                slack_m: 0.0,
+                fallback: Some(FallbackReason::TargetLost),
+                target_present: false,
+                dropout_s: 0.0,
+            },
+            in_emergency: false,
+            solve_times_ms: Vec::new(),
+            record: None,
+        }
+    }
+
+    pub fn config(&self) -> &MpcConfig {
+        &self.config
+    }
+
+    pub fn predictor(&self) -> &dyn Predictor {
+        self.predictor.as_ref()
+    }
+
+    /// The last successful plan (reference speed, planned gap, forces).
+    pub fn plan(&self) -> Option<&Plan> {
+        self.plan.as_ref()
+    }
+
+    /// The reference speed now (planned speed at `t`), if there is a plan.
+    pub fn reference_speed(&self, t: f64) -> Option<f64> {
+        self.plan.as_ref().map(|p| p.speed_at(t))
+    }
+
+    /// The leader prediction used at the last solve, in absolute time (1 s samples).
+    pub fn leader_prediction(&self) -> &Trajectory {
+        &self.prediction
+    }
+
+    /// Predicted leader speed `ahead_s` seconds after the last solve (NaN without a prediction).
+    pub fn predicted_leader_speed(&self, ahead_s: f64) -> f64 {
+        match self.prediction.t.first() {
+            Some(&t0) => sample_trajectory(&self.prediction, t0 + ahead_s).1,
+            None => f64::NAN,
+        }
+    }
+
+    pub fn status(&self) -> &MpcStatus {
+        &self.status
+    }
+
+    /// Wall time of every QP solve so far [ms].
+    pub fn solve_times_ms(&self) -> &[f64] {
+        &self.solve_times_ms
+    }
+
+    /// Start or stop keeping every QP instance (for benchmarks).
+    pub fn record_instances(&mut self, on: bool) {
+        self.record = on.then(Vec::new);
+    }
+
+    /// The recorded QP instances.
+    pub fn take_instances(&mut self) -> Vec<QpInstance> {
+        self.record.as_mut().map(std::mem::take).unwrap_or_default()
+    }
+
+    fn observe(&mut self, input: &FollowerInput) {
+        if !input.radar.target_present
+            || !input.radar.gap_m.is_finite()
+            || !input.radar.relative_speed_mps.is_finite()
+        {
+            return;
+        }
+        let obs = Observation {
+            t: input.t,
+            s: input.gps.position_m + input.radar.gap_m + self.config.leader_length_m,
+            v: (input.gps.speed_mps + input.radar.relative_speed_mps).max(0.0),
+        };
+        self.predictor.observe(&obs);
+        self.last_seen = Some(Sighting { t: input.t, obs });
+    }
+
+    /// Leader (rear position, speed) now: measured, or propagated from the prediction while blind.
+    fn leader_now(&self, input: &FollowerInput) -> Option<(f64, f64)> {
+        let own = input.gps.position_m;
+        if input.radar.target_present && input.radar.gap_m.is_finite() {
+            return Some((
+                own + input.radar.gap_m,
+                input.gps.speed_mps + input.radar.relative_speed_mps,
+            ));
+        }
+        let seen = self.last_seen?;
+        if input.t - seen.t > self.config.dropout_hold_s || self.prediction.is_empty() {
+            return None;
+        }
+        let (s, v) = sample_trajectory(&self.prediction, input.t);
+        let (ws, wv) = self.worst_case(&seen, input.t);
+        // The emergency check while blind uses the worst case.
+        Some((s.min(ws) - self.config.leader_length_m, v.min(wv)))
+    }
+
+    /// Leader front position and speed at `t` if it braked at the guarded deceleration since it
+    /// was last seen.
+    fn worst_case(&self, seen: &Sighting, t: f64) -> (f64, f64) {
+        let a = self.config.dropout_leader_decel_mps2;
+        let dt = (t - seen.t).max(0.0);
+        let v0 = seen.obs.v.max(0.0);
+        if a <= 0.0 {
+            return (f64::INFINITY, f64::INFINITY);
+        }
+        let stop = v0 / a;
+        let tt = dt.min(stop);
+        (seen.obs.s + v0 * tt - 0.5 * a * tt * tt, (v0 - a * dt).max(0.0))
+    }
+
+    fn build_instance(&mut self, input: &FollowerInput, truck: &Truck) -> Option<QpInstance> {
+        let traj = self.predictor.predict(&self.horizon);
+        if traj.is_empty()
+            || traj.t.len() != traj.s.len()
+            || traj.t.len() != traj.v.len()
+            || !traj.s.iter().chain(&traj.v).all(|x| x.is_finite())
+        {
+            return None;
+        }
+        let seen = self.last_seen?;
+        let present = input.radar.target_present;
+        let len = self.config.leader_length_m;
+        let t = input.t;
+        let tau = self.qp.grid().tau.clone();
+        let mut leader_rear_s = Vec::with_capacity(tau.len());
+        let mut leader_v = Vec::with_capacity(tau.len());
+        let mut leader_safe_s = Vec::with_capacity(tau.len());
+        // Anchor the prediction on the measured position now (the predictor may lag a sample).
+        let (s_now, _) = sample_trajectory(&traj, t);
+        let offset = if present {
+            input.gps.position_m + input.radar.gap_m + len - s_now
+        } else {
+            0.0
+        };
+        for &tk in &tau {
+            let (s, v) = sample_trajectory(&traj, t + tk);
+            let rear = s + offset - len;
+            leader_rear_s.push(rear);
+            leader_v.push(v.max(0.0));
+            let safe = if present {
+                rear
+            } else {
+                rear.min(self.worst_case(&seen, t + tk).0 - len)
+            };
+            leader_safe_s.push(safe);
+        }
+        self.prediction = Trajectory {
+            t: tau.iter().map(|x| t + x).collect(),
+            s: leader_rear_s.iter().map(|x| x + len).collect(),
+            v: leader_v.clone(),
+        };
+        let v0 = input.gps.speed_mps.max(0.0);
+        let nominal_v = match &self.plan {
+            Some(p) => tau.iter().map(|&tk| p.speed_at(t + tk)).collect(),
+            None => vec![v0; tau.len()],
+        };
+        let mut nominal_v: Vec<f64> = nominal_v;
+        nominal_v[0] = v0;
+        Some(QpInstance {
+            v0,
+            s0: input.gps.position_m,
+            gear: truck.gear.min(truck.params.n_gears().saturating_sub(1)),
+            u_prev_n: self.u_prev_n,
+            leader_rear_s,
+            leader_v,
+            leader_safe_s,
+            nominal_v,
+        })
+    }
+
+    /// Solves the QP now; returns the fallback reason on failure.
+    fn solve(&mut self, input: &FollowerInput, truck: &Truck) -> Option<FallbackReason> {
+        let Some(inst) = self.build_instance(input, truck) else {
+            return Some(FallbackReason::NoPrediction);
+        };
+        let road = Arc::clone(&self.road);
+        let res = self.qp.solve(&inst, &road);
+        self.solve_times_ms.push(res.solve_ms);
+        if let Some(r) = self.record.as_mut() {
+            r.push(inst);
+        }
+        self.status.qp = Some(res.status);
+        self.status.solve_ms = res.solve_ms;
+        self.status.iterations = res.iterations;
+        match res.plan {
+            Some(qp) => {
+                self.status.slack_m = qp.max_slack_m;
+                self.forces = Forces {
+                    traction: qp.traction_n[0],
+                    drag: qp.engine_drag_n[0],
+                    brake: qp.brake_n[0],
+                };
+                self.plan = Some(Plan {
+                    t0: input.t,
+                    qp,
+                    leader: self.prediction.clone(),
+                });
+                None
+            }
+            None => Some(FallbackReason::QpFailed),
+        }
+    }
+
+    /// The emergency gap law: never accelerates, brakes at least as hard as needed to match the
+    /// leader's speed before the gap shrinks to `emergency_floor_m`.
+    fn safety_command(
+        &self,
+        input: &FollowerInput,
+        truck: &Truck,
+        road: &Road,
+        leader: Option<(f64, f64)>,
+    ) -> Command {
+        let c = &self.config;
+        let v = input.gps.speed_mps.max(0.0);
+        let a_des = match leader {
+            Some((rear, v_lead)) => {
+                let gap = rear - input.gps.position_m;
+                let rel = v_lead - v;
+                let law = c.emergency_k_gap * (gap - c.safe_gap_m()) + c.emergency_k_speed * rel;
+                let closing = (-rel).max(0.0);
+                let room = (gap - c.emergency_floor_m).max(0.1);
+                let kinematic = -closing * closing / (2.0 * room);
+                law.min(kinematic).min(0.0)
+            }
+            None => -c.lost_target_decel_mps2,
+        };
+        let alpha = road.angle(input.gps.position_m);
+        let force = truck.params.m_tot(truck.gear) * a_des + truck.params.resistance(v, alpha);
+        Self::force_command(truck, force)
+    }
+
+    /// A net wheel force [N] as an engine torque (engine drag first) and brake command.
+    fn force_command(truck: &Truck, force: f64) -> Command {
+        let k_e = truck.k_e();
+        if force >= 0.0 {
+            return Command {
+                engine_torque_nm: force / k_e,
+                brake_force_n: 0.0,
+            };
+        }
+        let drag = (-k_e * truck.coast_torque()).max(0.0);
+        if -force <= drag {
+            Command {
+                engine_torque_nm: force / k_e,
+                brake_force_n: 0.0,
+            }
+        } else {
+            Command {
+                engine_torque_nm: f64::NEG_INFINITY,
+                brake_force_n: -force - drag,
+            }
+        }
+    }
+
+    fn plan_command(&self, truck: &Truck) -> Command {
+        let f = self.forces;
+        let k_e = truck.k_e();
+        if f.brake > 1.0 {
+            // Engine drag plus the brakes (the drag the QP used is what coasting gives).
+            return Command {
+                engine_torque_nm: f64::NEG_INFINITY,
+                brake_force_n: f.brake,
+            };
+        }
+        Command {
+            engine_torque_nm: (f.traction - f.drag) / k_e,
+            brake_force_n: 0.0,
+        }
+    }
+}
+
+impl FollowerController for MpcFollower {
+    fn name(&self) -> &'static str {
+        "mpc"
+    }
+
+    fn command(&mut self, input: &FollowerInput, truck: &Truck, road: &Road, _dt: f64) -> Command {
+        let t = input.t;
+        self.observe(input);
+        let present = input.radar.target_present;
+        self.status.t = t;
+        self.status.target_present = present;
+        self.status.dropout_s = match self.last_seen {
+            Some(s) if !present => t - s.t,
+            _ => 0.0,
+        };
+        let leader = self.leader_now(input);
+        let safe = self.config.safe_gap_m();
+        let gap_now = leader.map(|(rear, _)| rear - input.gps.position_m);
+        let mut fallback = match gap_now {
+            None => Some(FallbackReason::TargetLost),
+            Some(g) if g < safe => Some(FallbackReason::GapBelowSafe),
+            Some(g) if self.in_emergency && g < safe + self.config.emergency_exit_margin_m => {
+                Some(FallbackReason::GapBelowSafe)
+            }
+            Some(_) => None,
+        };
+        let had_emergency = self.in_emergency;
+        self.in_emergency = fallback == Some(FallbackReason::GapBelowSafe);
+        // Solve on the solve grid, and at once when the emergency law hands back.
+        if leader.is_some() && (t + 1e-9 >= self.next_solve_t || (had_emergency && !self.in_emergency))
+        {
+            self.next_solve_t = t + self.config.solve_interval_s;
+            if let Some(reason) = self.solve(input, truck) {
+                fallback = fallback.or(Some(reason));
+                // Try again at the next control step.
+                self.next_solve_t = t;
+            }
+        } else if self.status.qp.is_some_and(|s| !s.usable()) {
+            fallback = fallback.or(Some(FallbackReason::QpFailed));
+        }
+        self.status.fallback = fallback;
+        let cmd = match fallback {
+            None => self.plan_command(truck),
+            Some(_) => self.safety_command(input, truck, road, leader),
+        };
+        self.u_prev_n = match fallback {
+            None => self.forces.traction - self.forces.drag - self.forces.brake,
+            Some(_) => {
+                let k_e = truck.k_e();
+                let te = cmd
+                    .engine_torque_nm
+                    .max(truck.coast_torque())
+                    .min(truck.max_torque());
+                k_e * te - cmd.brake_force_n
+            }
+        };
+        cmd
+    }
+}

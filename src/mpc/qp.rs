@@ -1,0 +1,651 @@
+//! The follower's quadratic program, solved with clarabel.
+//!
+//! Time grid `tau_0 = 0 < tau_1 < ... < tau_N` with steps `h_k` (uniform, or fine steps first and
+//! coarse steps later, see [`Grid`]). Per interval `k` the decision variables are, in this order,
+//!
+//! | slot | variable | unit |
+//! |---|---|---|
+//! | 0 | traction force `Fp_k >= 0` (costs fuel) | kN |
+//! | 1 | engine drag force `Fn_k` in `[0, drag limit]` (torque between coast torque and 0: no fuel) | kN |
+//! | 2 | brake force `B_k >= 0` (retarder + service brake) | kN |
+//! | 3 | speed at the end of the interval `v_{k+1}` | m/s |
+//! | 4 | position at the end of the interval relative to now `p_{k+1}` | m |
+//! | 5 | slack of the minimum gap at `tau_{k+1}`, `e_{k+1} >= 0` | m |
+//!
+//! Units are kN, t, m, s, so the cost is in kJ and the matrix entries stay within a few decades.
+//!
+//! Dynamics (equalities), linearised around a nominal speed profile `vbar` (the previous plan,
+//! shifted) with the road angle taken as the mean grade between the nominal positions:
+//!
+//! `m (v_{k+1} - v_k) = h_k (Fp_k - Fn_k - B_k - k_a (2 vbar_m v_m - vbar_m^2) - k_r cos a_k - k_g sin a_k)`
+//! with `v_m = (v_k + v_{k+1}) / 2` (trapezoidal drag), and `p_{k+1} = p_k + h_k v_m`.
+//!
+//! Inequalities: force limits at the nominal speeds (`max_traction_force`, engine drag in the
+//! gear the shift strategy would pick, `max_brake_force`), `0 <= v <= v_max`, and the soft
+//! minimum gap `leader_safe_k - s0 - p_k >= d_min - e_k`.
+//!
+//! Cost (every running term weighted by its step length, so a coarse grid approximates the same
+//! integral):
+//! - fuel: traction work `w_fuel h Fp vbar` (linear in `Fp`; the fuel map is close to
+//!   proportional to work at the operating points a truck cruises at);
+//! - braking: `w_brake h B vbar` (dissipated work) plus a small quadratic term;
+//! - gap: `w_gap h (gap - d_des)^2`;
+//! - smoothness of the net force `u = Fp - Fn - B`: `w_smooth (u_k - u_{k-1})^2 / h`, the first
+//!   term against the force applied last;
+//! - slack: `w_slack_lin h e + w_slack_quad h e^2`;
+//! - terminal: `w_terminal_speed (v_N - v_leader,N)^2 + w_terminal_gap (gap_N - d_des)^2`.
+//!
+//! The sparsity pattern of `P` and `A` is built once; later instances only overwrite numbers
+//! (`update_A`, `update_q`, `update_b`; `P` is constant), so clarabel keeps its equilibration,
+//! its KKT structure and the symbolic (AMD) factorisation. Clarabel 0.10 is an interior-point
+//! solver without a warm start from a previous primal-dual point, so there is none.
+
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::time::Instant;
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT,
+    SolverStatus, SupportedConeT, ZeroConeT,
+};
+use serde::{Deserialize, Serialize};
+
+use crate::road::Road;
+use crate::vehicle::TruckParams;
+
+/// Number of decision variables per interval.
+const NV: usize = 6;
+const FP: usize = 0;
+const FN: usize = 1;
+const BR: usize = 2;
+const V: usize = 3;
+const P: usize = 4;
+const E: usize = 5;
+/// Inequality rows per interval.
+const NI: usize = 10;
+
+/// Weights of the cost (units: kJ per unit of the penalised quantity, see the module docs).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MpcWeights {
+    /// Per kJ of traction work (the fuel proxy). 1 by definition: the other weights are relative.
+    pub fuel: f64,
+    /// Per kJ of brake work: braking throws away energy bought with fuel earlier.
+    pub brake: f64,
+    /// Quadratic brake force term [kJ / (kN^2 s)], keeps braking spread rather than peaky.
+    pub brake_quad: f64,
+    /// Gap deviation from the desired gap [kJ / (m^2 s)]: a 10 m error held for a minute costs
+    /// about a third of the fuel of that minute at cruise.
+    pub gap: f64,
+    /// Net force rate [kJ s / kN^2].
+    pub smooth: f64,
+    /// Tiny quadratic on traction and engine drag [kJ / (kN^2 s)] for a unique optimum.
+    pub regularisation: f64,
+    /// Minimum-gap slack, linear [kJ / (m s)] and quadratic [kJ / (m^2 s)]: far above any fuel gain.
+    pub slack_lin: f64,
+    pub slack_quad: f64,
+    /// End of the horizon: speed error to the predicted leader [kJ / (m/s)^2] and gap error [kJ / m^2].
+    pub terminal_speed: f64,
+    pub terminal_gap: f64,
+}
+
+impl Default for MpcWeights {
+    fn default() -> Self {
+        MpcWeights {
+            fuel: 1.0,
+            brake: 0.3,
+            brake_quad: 0.05,
+            gap: 0.5,
+            smooth: 0.5,
+            regularisation: 1e-3,
+            slack_lin: 1e3,
+            slack_quad: 1e2,
+            terminal_speed: 50.0,
+            terminal_gap: 5.0,
+        }
+    }
+}
+
+/// The horizon's time grid.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Grid {
+    /// Step lengths h_k [s], k = 0..N-1.
+    pub h: Vec<f64>,
+    /// Node times tau_k [s], k = 0..N (tau_0 = 0).
+    pub tau: Vec<f64>,
+}
+
+impl Grid {
+    /// Steps of `dt` up to `fine_s`, then steps of `coarse_dt` up to `horizon_s` (the last step
+    /// is shortened to end exactly at the horizon). `coarse_dt == dt` gives a uniform grid.
+    pub fn new(horizon_s: f64, dt: f64, fine_s: f64, coarse_dt: f64) -> Grid {
+        let mut h = Vec::new();
+        let mut t = 0.0;
+        while t < horizon_s - 1e-9 {
+            let step = if t < fine_s - 1e-9 { dt } else { coarse_dt };
+            let step = step.min(horizon_s - t);
+            h.push(step);
+            t += step;
+        }
+        let mut tau = Vec::with_capacity(h.len() + 1);
+        tau.push(0.0);
+        let mut acc = 0.0;
+        for &x in &h {
+            acc += x;
+            tau.push(acc);
+        }
+        Grid { h, tau }
+    }
+
+    /// Number of intervals N.
+    pub fn steps(&self) -> usize {
+        self.h.len()
+    }
+}
+
+/// One QP instance in SI units: the state now, the leader over the grid, the nominal profile.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct QpInstance {
+    /// Follower speed [m/s] and position [m] now.
+    pub v0: f64,
+    pub s0: f64,
+    /// Follower's current gear.
+    pub gear: usize,
+    /// Net longitudinal force applied over the last step [N] (for the smoothness term).
+    pub u_prev_n: f64,
+    /// Leader rear position (front position minus its length) at the grid nodes [m], N + 1 values.
+    pub leader_rear_s: Vec<f64>,
+    /// Leader speed at the grid nodes [m/s], N + 1 values.
+    pub leader_v: Vec<f64>,
+    /// Bound used by the minimum-gap constraint (the leader rear, or a worst case below it while
+    /// the radar is blind) at the nodes [m], N + 1 values.
+    pub leader_safe_s: Vec<f64>,
+    /// Nominal follower speed at the nodes [m/s], N + 1 values (linearisation point).
+    pub nominal_v: Vec<f64>,
+}
+
+/// The problem's fixed parameters.
+#[derive(Debug, Clone, PartialEq)]
+pub struct QpSettings {
+    pub desired_gap_m: f64,
+    pub min_gap_m: f64,
+    pub v_max_mps: f64,
+    pub weights: MpcWeights,
+    pub max_iter: u32,
+    /// Relative and absolute duality-gap and feasibility tolerance of clarabel.
+    pub tolerance: f64,
+}
+
+/// How a QP solve ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum QpStatus {
+    Solved,
+    /// Solved to clarabel's reduced accuracy; the plan is used.
+    AlmostSolved,
+    Infeasible,
+    MaxIterations,
+    NumericalError,
+    /// The instance had non-finite or mis-sized data; the solver was not called.
+    BadInput,
+    /// The solver panicked; it is rebuilt on the next call.
+    SolverPanic,
+}
+
+impl QpStatus {
+    pub fn usable(self) -> bool {
+        matches!(self, QpStatus::Solved | QpStatus::AlmostSolved)
+    }
+
+    fn from_clarabel(s: SolverStatus) -> QpStatus {
+        match s {
+            SolverStatus::Solved => QpStatus::Solved,
+            SolverStatus::AlmostSolved => QpStatus::AlmostSolved,
+            SolverStatus::PrimalInfeasible
+            | SolverStatus::DualInfeasible
+            | SolverStatus::AlmostPrimalInfeasible
+            | SolverStatus::AlmostDualInfeasible => QpStatus::Infeasible,
+            SolverStatus::MaxIterations | SolverStatus::MaxTime => QpStatus::MaxIterations,
+            _ => QpStatus::NumericalError,
+        }
+    }
+}
+
+/// The optimal plan in SI units on the grid (nodes 0..=N for states, intervals 0..N for forces).
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct QpPlan {
+    pub tau: Vec<f64>,
+    pub v: Vec<f64>,
+    /// Follower position relative to the start [m].
+    pub p: Vec<f64>,
+    /// Gap to the predicted leader [m].
+    pub gap: Vec<f64>,
+    pub traction_n: Vec<f64>,
+    pub engine_drag_n: Vec<f64>,
+    pub brake_n: Vec<f64>,
+    /// Largest minimum-gap slack used [m].
+    pub max_slack_m: f64,
+}
+
+#[derive(Debug, Clone)]
+pub struct QpResult {
+    pub status: QpStatus,
+    /// Wall time of data update + solve [ms].
+    pub solve_ms: f64,
+    pub iterations: u32,
+    /// Present when `status.usable()`.
+    pub plan: Option<QpPlan>,
+}
+
+/// A fixed sparsity pattern: triplets in a fixed order mapped to CSC slots.
+#[derive(Debug, Clone)]
+struct Pattern {
+    rows: usize,
+    cols: usize,
+    colptr: Vec<usize>,
+    rowval: Vec<usize>,
+    /// CSC slot of every triplet, in triplet order (duplicates share a slot and are summed).
+    slot: Vec<usize>,
+}
+
+impl Pattern {
+    fn new(rows: usize, cols: usize, ij: &[(usize, usize)]) -> Pattern {
+        let mut keys: Vec<(usize, usize)> = ij.iter().map(|&(i, j)| (j, i)).collect();
+        keys.sort_unstable();
+        keys.dedup();
+        let mut colptr = vec![0usize; cols + 1];
+        for &(j, _) in &keys {
+            colptr[j + 1] += 1;
+        }
+        for j in 0..cols {
+            colptr[j + 1] += colptr[j];
+        }
+        let rowval = keys.iter().map(|&(_, i)| i).collect();
+        let slot = ij
+            .iter()
+            .map(|&(i, j)| keys.binary_search(&(j, i)).unwrap_or(0))
+            .collect();
+        Pattern {
+            rows,
+            cols,
+            colptr,
+            rowval,
+            slot,
+        }
+    }
+
+    fn values(&self, vals: &[f64]) -> Vec<f64> {
+        let mut nz = vec![0.0; self.rowval.len()];
+        for (&s, &v) in self.slot.iter().zip(vals) {
+            nz[s] += v;
+        }
+        nz
+    }
+
+    fn matrix(&self, vals: &[f64]) -> CscMatrix<f64> {
+        CscMatrix::new(
+            self.rows,
+            self.cols,
+            self.colptr.clone(),
+            self.rowval.clone(),
+            self.values(vals),
+        )
+    }
+}
+
+/// Triplet collector; the order of pushes must not depend on the data.
+#[derive(Default)]
+struct Triplets {
+    ij: Vec<(usize, usize)>,
+    v: Vec<f64>,
+}
+
+impl Triplets {
+    fn push(&mut self, i: usize, j: usize, v: f64) {
+        self.ij.push((i, j));
+        self.v.push(v);
+    }
+
+    /// Upper-triangular entry of a symmetric matrix.
+    fn push_sym(&mut self, i: usize, j: usize, v: f64) {
+        self.push(i.min(j), i.max(j), v);
+    }
+}
+
+struct Assembled {
+    p: Triplets,
+    a: Triplets,
+    q: Vec<f64>,
+    b: Vec<f64>,
+}
+
+/// Linearisation data per interval, derived from the nominal profile.
+struct Stage {
+    m: f64,
+    ka_vbar: f64,
+    const_force: f64,
+    vbar: f64,
+    f_max: f64,
+    drag_max: f64,
+    b_max: f64,
+}
+
+/// The follower QP with its persistent solver.
+pub struct MpcQp {
+    grid: Grid,
+    settings: QpSettings,
+    params: TruckParams,
+    p_pattern: Option<Pattern>,
+    a_pattern: Option<Pattern>,
+    cones: Vec<SupportedConeT<f64>>,
+    solver: Option<DefaultSolver<f64>>,
+}
+
+impl MpcQp {
+    pub fn new(grid: Grid, settings: QpSettings, params: TruckParams) -> MpcQp {
+        let n = grid.steps();
+        MpcQp {
+            cones: vec![ZeroConeT(2 * n), NonnegativeConeT(NI * n)],
+            grid,
+            settings,
+            params,
+            p_pattern: None,
+            a_pattern: None,
+            solver: None,
+        }
+    }
+
+    pub fn grid(&self) -> &Grid {
+        &self.grid
+    }
+
+    pub fn n_variables(&self) -> usize {
+        NV * self.grid.steps()
+    }
+
+    pub fn n_constraints(&self) -> usize {
+        (2 + NI) * self.grid.steps()
+    }
+
+    fn clarabel_settings(&self) -> DefaultSettings<f64> {
+        let tol = self.settings.tolerance;
+        DefaultSettingsBuilder::default()
+            .verbose(false)
+            .presolve_enable(false)
+            .max_iter(self.settings.max_iter)
+            .tol_gap_abs(tol)
+            .tol_gap_rel(tol)
+            .tol_feas(tol)
+            .tol_ktratio(tol.max(1e-6))
+            .build()
+            .unwrap_or_default()
+    }
+
+    fn check(&self, inst: &QpInstance) -> bool {
+        let n1 = self.grid.steps() + 1;
+        let vecs = [
+            &inst.leader_rear_s,
+            &inst.leader_v,
+            &inst.leader_safe_s,
+            &inst.nominal_v,
+        ];
+        vecs.iter()
+            .all(|v| v.len() == n1 && v.iter().all(|x| x.is_finite()))
+            && [inst.v0, inst.s0, inst.u_prev_n].iter().all(|x| x.is_finite())
+            && inst.gear < self.params.n_gears()
+    }
+
+    fn stages(&self, inst: &QpInstance, road: &Road) -> Vec<Stage> {
+        let p = &self.params;
+        let g = &self.grid;
+        let mut s = inst.s0;
+        let mut out = Vec::with_capacity(g.steps());
+        for k in 0..g.steps() {
+            let (v_a, v_b) = (inst.nominal_v[k].max(0.0), inst.nominal_v[k + 1].max(0.0));
+            let vbar = 0.5 * (v_a + v_b);
+            let s_next = s + g.h[k] * vbar;
+            let grade = road.mean_grade(s, s_next);
+            let norm = (1.0 + grade * grade).sqrt();
+            let (sin_a, cos_a) = (grade / norm, 1.0 / norm);
+            let gear = if k == 0 {
+                inst.gear
+            } else {
+                p.shift.initial_gear(p, vbar)
+            };
+            // A standing truck does not roll back (parking brake), so the static resistance
+            // fades in over the first half metre per second.
+            let static_scale = (vbar / 0.5).clamp(0.0, 1.0);
+            let ka = p.k_a() / 1000.0;
+            out.push(Stage {
+                m: p.m_tot(gear) / 1000.0,
+                ka_vbar: ka * vbar,
+                const_force: ka * vbar * vbar
+                    - static_scale * (p.k_r() * cos_a + p.k_g() * sin_a) / 1000.0,
+                vbar,
+                f_max: p.max_traction_force(vbar) / 1000.0,
+                drag_max: (-p.k_e(gear) * p.coast_torque(vbar, gear)).max(0.0) / 1000.0,
+                b_max: p.max_brake_force(vbar) / 1000.0,
+            });
+            s = s_next;
+        }
+        out
+    }
+
+    fn assemble(&self, inst: &QpInstance, road: &Road) -> Assembled {
+        let g = &self.grid;
+        let n = g.steps();
+        let w = &self.settings.weights;
+        let st = self.stages(inst, road);
+        let nx = NV * n;
+        let mut p = Triplets::default();
+        let mut a = Triplets::default();
+        let mut q = vec![0.0; nx];
+        let mut b = vec![0.0; (2 + NI) * n];
+        let x = |k: usize, slot: usize| NV * k + slot;
+        let d_des = self.settings.desired_gap_m;
+        let d_min = self.settings.min_gap_m;
+        let v0 = inst.v0.max(0.0);
+        for k in 0..n {
+            let h = g.h[k];
+            let sg = &st[k];
+            // --- Equalities.
+            let (r_v, r_p) = (2 * k, 2 * k + 1);
+            let c_next = sg.m + h * sg.ka_vbar;
+            let c_cur = -sg.m + h * sg.ka_vbar;
+            a.push(r_v, x(k, V), c_next);
+            a.push(r_v, x(k, FP), -h);
+            a.push(r_v, x(k, FN), h);
+            a.push(r_v, x(k, BR), h);
+            b[r_v] = h * sg.const_force;
+            a.push(r_p, x(k, P), 1.0);
+            a.push(r_p, x(k, V), -0.5 * h);
+            b[r_p] = 0.0;
+            if k == 0 {
+                b[r_v] -= c_cur * v0;
+                b[r_p] += 0.5 * h * v0;
+            } else {
+                a.push(r_v, x(k - 1, V), c_cur);
+                a.push(r_p, x(k - 1, P), -1.0);
+                a.push(r_p, x(k - 1, V), -0.5 * h);
+            }
+            // --- Inequalities (A x <= b).
+            let r = 2 * n + NI * k;
+            let tau = g.tau[k + 1];
+            let v_cap = self.settings.v_max_mps.max(inst.v0 - 2.0 * tau);
+            let bounds = [
+                (FP, 1.0, sg.f_max),
+                (FP, -1.0, 0.0),
+                (FN, 1.0, sg.drag_max),
+                (FN, -1.0, 0.0),
+                (BR, 1.0, sg.b_max),
+                (BR, -1.0, 0.0),
+                (E, -1.0, 0.0),
+            ];
+            for (i, &(slot, coef, bound)) in bounds.iter().enumerate() {
+                a.push(r + i, x(k, slot), coef);
+                b[r + i] = bound;
+            }
+            // Minimum gap: p - e <= safe - s0 - d_min.
+            a.push(r + 7, x(k, P), 1.0);
+            a.push(r + 7, x(k, E), -1.0);
+            b[r + 7] = inst.leader_safe_s[k + 1] - inst.s0 - d_min;
+            a.push(r + 8, x(k, V), -1.0);
+            b[r + 8] = 0.0;
+            a.push(r + 9, x(k, V), 1.0);
+            b[r + 9] = v_cap;
+
+            // --- Cost.
+            q[x(k, FP)] += w.fuel * h * sg.vbar;
+            q[x(k, BR)] += w.brake * h * sg.vbar;
+            p.push_sym(x(k, FP), x(k, FP), 2.0 * w.regularisation * h);
+            p.push_sym(x(k, FN), x(k, FN), 2.0 * w.regularisation * h);
+            p.push_sym(x(k, BR), x(k, BR), 2.0 * w.brake_quad * h);
+            // Gap: (p - c)^2 with c = leader_rear - s0 - d_des.
+            let c = inst.leader_rear_s[k + 1] - inst.s0 - d_des;
+            let mut wg = w.gap * h;
+            let mut wv = 0.0;
+            if k + 1 == n {
+                wg += w.terminal_gap;
+                wv = w.terminal_speed;
+            }
+            p.push_sym(x(k, P), x(k, P), 2.0 * wg);
+            q[x(k, P)] += -2.0 * wg * c;
+            p.push_sym(x(k, V), x(k, V), 2.0 * wv);
+            q[x(k, V)] += -2.0 * wv * inst.leader_v[k + 1];
+            q[x(k, E)] += w.slack_lin * h;
+            p.push_sym(x(k, E), x(k, E), 2.0 * w.slack_quad * h);
+            // Smoothness of the net force u = Fp - Fn - B.
+            let net = [(FP, 1.0), (FN, -1.0), (BR, -1.0)];
+            if k == 0 {
+                let ws = w.smooth / h;
+                let u_prev = inst.u_prev_n / 1000.0;
+                for (i, &(si, ci)) in net.iter().enumerate() {
+                    for &(sj, cj) in &net[i..] {
+                        p.push_sym(x(0, si), x(0, sj), 2.0 * ws * ci * cj);
+                    }
+                    q[x(0, si)] += -2.0 * ws * ci * u_prev;
+                }
+            } else {
+                let ws = w.smooth / (0.5 * (g.h[k - 1] + h));
+                let mut terms: Vec<(usize, f64)> = Vec::with_capacity(6);
+                for &(s, c) in &net {
+                    terms.push((x(k - 1, s), -c));
+                }
+                for &(s, c) in &net {
+                    terms.push((x(k, s), c));
+                }
+                for (i, &(vi, ci)) in terms.iter().enumerate() {
+                    for &(vj, cj) in &terms[i..] {
+                        p.push_sym(vi, vj, 2.0 * ws * ci * cj);
+                    }
+                }
+            }
+        }
+        Assembled { p, a, q, b }
+    }
+
+    /// Solves one instance. Never panics: every failure is a [`QpStatus`].
+    pub fn solve(&mut self, inst: &QpInstance, road: &Road) -> QpResult {
+        let start = Instant::now();
+        let fail = |status, start: Instant| QpResult {
+            status,
+            solve_ms: start.elapsed().as_secs_f64() * 1e3,
+            iterations: 0,
+            plan: None,
+        };
+        if !self.check(inst) {
+            return fail(QpStatus::BadInput, start);
+        }
+        let asm = self.assemble(inst, road);
+        if !(asm.q.iter().chain(&asm.b).all(|x| x.is_finite())
+            && asm.a.v.iter().chain(&asm.p.v).all(|x| x.is_finite()))
+        {
+            return fail(QpStatus::BadInput, start);
+        }
+        let outcome = catch_unwind(AssertUnwindSafe(|| self.solve_assembled(&asm)));
+        let (status, iterations, x) = match outcome {
+            Ok(r) => r,
+            Err(_) => {
+                self.solver = None;
+                return fail(QpStatus::SolverPanic, start);
+            }
+        };
+        let solve_ms = start.elapsed().as_secs_f64() * 1e3;
+        let plan = status.usable().then(|| self.plan(inst, &x));
+        QpResult {
+            status,
+            solve_ms,
+            iterations,
+            plan,
+        }
+    }
+
+    fn solve_assembled(&mut self, asm: &Assembled) -> (QpStatus, u32, Vec<f64>) {
+        let nx = self.n_variables();
+        let m = self.n_constraints();
+        let updated = match (&mut self.solver, &self.a_pattern, &self.p_pattern) {
+            (Some(solver), Some(ap), Some(_)) if ap.slot.len() == asm.a.v.len() => {
+                let a_nz = ap.values(&asm.a.v);
+                solver.update_A(&a_nz).is_ok()
+                    && solver.update_q(&asm.q).is_ok()
+                    && solver.update_b(&asm.b).is_ok()
+            }
+            _ => false,
+        };
+        if !updated {
+            let pp = Pattern::new(nx, nx, &asm.p.ij);
+            let ap = Pattern::new(m, nx, &asm.a.ij);
+            let pm = pp.matrix(&asm.p.v);
+            let am = ap.matrix(&asm.a.v);
+            self.solver = Some(DefaultSolver::new(
+                &pm,
+                &asm.q,
+                &am,
+                &asm.b,
+                &self.cones,
+                self.clarabel_settings(),
+            ));
+            self.p_pattern = Some(pp);
+            self.a_pattern = Some(ap);
+        }
+        let Some(solver) = self.solver.as_mut() else {
+            return (QpStatus::NumericalError, 0, Vec::new());
+        };
+        solver.solve();
+        let sol = &solver.solution;
+        (
+            QpStatus::from_clarabel(sol.status),
+            sol.iterations,
+            sol.x.clone(),
+        )
+    }
+
+    fn plan(&self, inst: &QpInstance, x: &[f64]) -> QpPlan {
+        let n = self.grid.steps();
+        let mut plan = QpPlan {
+            tau: self.grid.tau.clone(),
+            v: Vec::with_capacity(n + 1),
+            p: Vec::with_capacity(n + 1),
+            gap: Vec::with_capacity(n + 1),
+            traction_n: Vec::with_capacity(n),
+            engine_drag_n: Vec::with_capacity(n),
+            brake_n: Vec::with_capacity(n),
+            max_slack_m: 0.0,
+        };
+        plan.v.push(inst.v0);
+        plan.p.push(0.0);
+        plan.gap.push(inst.leader_rear_s[0] - inst.s0);
+        for k in 0..n {
+            let at = |slot: usize| x.get(NV * k + slot).copied().unwrap_or(0.0);
+            plan.traction_n.push(at(FP).max(0.0) * 1000.0);
+            plan.engine_drag_n.push(at(FN).max(0.0) * 1000.0);
+            plan.brake_n.push(at(BR).max(0.0) * 1000.0);
+            plan.v.push(at(V));
+            plan.p.push(at(P));
+            plan.gap
+                .push(inst.leader_rear_s[k + 1] - inst.s0 - at(P));
+            plan.max_slack_m = plan.max_slack_m.max(at(E));
+        }
+        plan
+    }
+}

@@ -1,0 +1,335 @@
+//! Switched ARX predictor for a cruise-controlled leader (section 5.2 of the thesis).
+//!
+//! 1. Set speed (5.2.1): mean and std of the speeds seen on "level" road, where the road angle is
+//!    inside the conservative interval `alpha_down < alpha < alpha_up` of eq. (5.3)-(5.5) within
+//!    which any road-legal truck holds its set speed.
+//! 2. Thresholds (5.2.3): the road angles where the speed crosses `v_CC + k sigma_CC` upwards
+//!    (downhill) or `v_CC - k sigma_CC` downwards (uphill), averaged.
+//! 3. Two ARX(4,4,1) models on transformed data: downhill output `max(v - v_CC, 0)` from the
+//!    angles beyond the downhill threshold (others zero), uphill output `min(v - v_CC, 0)` likewise.
+//! 4. Prediction (5.2.4): `v_CC` plus both model outputs, saturated at the `v_DHSC` estimate (5.2.2,
+//!    the largest smoothed speed seen).
+//!
+//! Beyond the thesis (each measured on the long-haul scenario, see `study blackbox`):
+//! `InputTransform::Excess` feeds the angle in excess of the threshold (the force that drives the
+//! deviation starts from zero at the threshold instead of jumping), and `dhsc_state` feeds the
+//! saturated speed back into the downhill model (DHSC as a state, so the speed leaves `v_DHSC`
+//! when the downhill ends instead of when the unsaturated model would have come back down).
+//!
+//! Online: 1 s samples in a bounded store, refitted every `refit_every` samples; trajectories
+//! integrate the predicted speed along the road map.
+
+use super::arx::{arx_step, history, integrate};
+use super::{ConstantSpeed, Estimates, Horizon, Observation, Predictor, RoadMap, Trajectory};
+use crate::sysid::peaks::moving_average;
+use crate::sysid::{Arx, ArxOrders, UniformSamples};
+
+/// Level-road angle bounds from eq. (5.3) with Tables 5.1 / 5.2 of the thesis [rad].
+pub const ALPHA_DOWN: f64 = -0.0106;
+pub const ALPHA_UP: f64 = 0.0047;
+
+/// How the road angle is fed to the uphill / downhill models.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InputTransform {
+    /// As in the thesis: the angle itself where it is beyond the threshold, zero elsewhere.
+    Thesis,
+    /// The angle minus the threshold where it is beyond it, zero elsewhere.
+    Excess,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct SwitchedArxConfig {
+    pub orders: ArxOrders,
+    /// Model sampling period [s].
+    pub dt: f64,
+    pub capacity: usize,
+    pub refit_every: usize,
+    pub alpha_down: f64,
+    pub alpha_up: f64,
+    /// Speed threshold multiple k of sigma_CC for detecting uphills/downhills.
+    pub k_sigma: f64,
+    /// Level-road samples needed for a set-speed estimate.
+    pub min_level_samples: usize,
+    /// Half width of the moving average used for crossings and the v_DHSC estimate [samples].
+    pub smooth_half: usize,
+    pub input: InputTransform,
+    pub dhsc_state: bool,
+}
+
+impl Default for SwitchedArxConfig {
+    fn default() -> Self {
+        SwitchedArxConfig {
+            orders: ArxOrders::THESIS,
+            dt: 1.0,
+            capacity: 7200,
+            refit_every: 30,
+            alpha_down: ALPHA_DOWN,
+            alpha_up: ALPHA_UP,
+            k_sigma: 3.0,
+            min_level_samples: 60,
+            smooth_half: 2,
+            input: InputTransform::Excess,
+            dhsc_state: true,
+        }
+    }
+}
+
+impl SwitchedArxConfig {
+    /// The method exactly as in section 5.2 of the thesis.
+    pub fn thesis() -> Self {
+        SwitchedArxConfig {
+            input: InputTransform::Thesis,
+            dhsc_state: false,
+            ..Default::default()
+        }
+    }
+}
+
+/// What the predictor has learned.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SwitchedArxModel {
+    pub v_cc: f64,
+    pub sigma_cc: f64,
+    pub v_dhsc: f64,
+    /// Downhill / uphill threshold angles [rad] and how many crossings they average.
+    pub alpha_d: Option<f64>,
+    pub alpha_u: Option<f64>,
+    pub n_down: usize,
+    pub n_up: usize,
+    pub down: Option<Arx>,
+    pub up: Option<Arx>,
+}
+
+#[derive(Debug, Clone)]
+pub struct SwitchedArx {
+    road: RoadMap,
+    config: SwitchedArxConfig,
+    store: UniformSamples,
+    last: Option<Observation>,
+    model: Option<SwitchedArxModel>,
+    closed_at_fit: u64,
+}
+
+impl SwitchedArx {
+    pub fn new(road: RoadMap) -> Self {
+        Self::with_config(road, SwitchedArxConfig::default())
+    }
+
+    pub fn with_config(road: RoadMap, config: SwitchedArxConfig) -> Self {
+        SwitchedArx {
+            store: UniformSamples::new(config.dt, config.capacity),
+            road,
+            config,
+            last: None,
+            model: None,
+            closed_at_fit: 0,
+        }
+    }
+
+    pub fn model(&self) -> Option<&SwitchedArxModel> {
+        self.model.as_ref()
+    }
+
+    fn down_input(&self, alpha: f64, alpha_d: f64) -> f64 {
+        if alpha < alpha_d {
+            match self.config.input {
+                InputTransform::Thesis => alpha,
+                InputTransform::Excess => alpha - alpha_d,
+            }
+        } else {
+            0.0
+        }
+    }
+
+    fn up_input(&self, alpha: f64, alpha_u: f64) -> f64 {
+        if alpha > alpha_u {
+            match self.config.input {
+                InputTransform::Thesis => alpha,
+                InputTransform::Excess => alpha - alpha_u,
+            }
+        } else {
+            0.0
+        }
+    }
+
+    fn refit(&mut self) {
+        self.closed_at_fit = self.store.closed_total();
+        let c = &self.config;
+        let samples = self.store.samples();
+        let alpha: Vec<f64> = samples.iter().map(|x| self.road.angle(x.s)).collect();
+        let v: Vec<f64> = samples.iter().map(|x| x.v).collect();
+        // 5.2.1: set speed from level-road samples.
+        let level: Vec<f64> = v
+            .iter()
+            .zip(&alpha)
+            .filter(|(_, &a)| a > c.alpha_down && a < c.alpha_up)
+            .map(|(v, _)| *v)
+            .collect();
+        if level.len() < c.min_level_samples {
+            return;
+        }
+        let n = level.len() as f64;
+        let v_cc = level.iter().sum::<f64>() / n;
+        let sigma_cc = (level.iter().map(|x| (x - v_cc).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+        // 5.2.3: threshold angles at the crossings of v_CC +/- k sigma, on a lightly smoothed speed
+        // so that radar noise does not produce crossings; re-armed once back at v_CC.
+        let vs = moving_average(&v, c.smooth_half);
+        let (v1, v2) = (v_cc + c.k_sigma * sigma_cc, v_cc - c.k_sigma * sigma_cc);
+        let (mut down_angles, mut up_angles) = (Vec::new(), Vec::new());
+        let (mut armed_down, mut armed_up) = (false, false);
+        for i in 1..vs.len() {
+            if !samples[i].continuous {
+                armed_down = false;
+                armed_up = false;
+            }
+            if vs[i] <= v_cc {
+                armed_down = true;
+            }
+            if vs[i] >= v_cc {
+                armed_up = true;
+            }
+            if armed_down && vs[i - 1] <= v1 && vs[i] > v1 && alpha[i] < 0.0 {
+                down_angles.push(alpha[i]);
+                armed_down = false;
+            }
+            if armed_up && vs[i - 1] >= v2 && vs[i] < v2 && alpha[i] > 0.0 {
+                up_angles.push(alpha[i]);
+                armed_up = false;
+            }
+        }
+        let mean = |x: &[f64]| (!x.is_empty()).then(|| x.iter().sum::<f64>() / x.len() as f64);
+        // Keep what was learned before when the store no longer shows a crossing.
+        let old = self.model.take();
+        let alpha_d = mean(&down_angles).or(old.as_ref().and_then(|m| m.alpha_d));
+        let alpha_u = mean(&up_angles).or(old.as_ref().and_then(|m| m.alpha_u));
+        // 5.2.2: v_DHSC as the largest (smoothed) speed seen.
+        let v_dhsc = vs.iter().copied().fold(v_cc, f64::max);
+        let segs = self.store.segments();
+        let fit = |target: &dyn Fn(f64) -> f64, input: &dyn Fn(f64) -> f64| -> Option<Arx> {
+            let y: Vec<f64> = v.iter().map(|&x| target(x - v_cc)).collect();
+            let u: Vec<f64> = alpha.iter().map(|&a| input(a)).collect();
+            let data: Vec<(&[f64], &[f64])> =
+                segs.iter().map(|r| (&y[r.clone()], &u[r.clone()])).collect();
+            Arx::fit_segments(c.orders, &data).ok().filter(Arx::is_stable)
+        };
+        let down = alpha_d.and_then(|ad| fit(&|d| d.max(0.0), &|a| self.down_input(a, ad)));
+        let up = alpha_u.and_then(|au| fit(&|d| d.min(0.0), &|a| self.up_input(a, au)));
+        // Keep a previously fitted sub-model when the new fit failed (e.g. became unstable).
+        let keep = |new: Option<Arx>, old: Option<Arx>| new.or(old);
+        self.model = Some(SwitchedArxModel {
+            v_cc,
+            sigma_cc,
+            v_dhsc,
+            alpha_d,
+            alpha_u,
+            n_down: down_angles.len(),
+            n_up: up_angles.len(),
+            down: keep(down, old.as_ref().and_then(|m| m.down.clone())),
+            up: keep(up, old.as_ref().and_then(|m| m.up.clone())),
+        });
+    }
+}
+
+impl Predictor for SwitchedArx {
+    fn name(&self) -> &'static str {
+        "switched_arx"
+    }
+
+    fn observe(&mut self, obs: &Observation) {
+        if !(obs.t.is_finite() && obs.s.is_finite() && obs.v.is_finite()) {
+            return;
+        }
+        self.last = Some(*obs);
+        self.store.push(obs.t, obs.s, obs.v);
+        let new = self.store.closed_total() - self.closed_at_fit;
+        // Refit more often until trained, so that the constant-speed fallback ends early.
+        let every = if self.is_trained() {
+            self.config.refit_every
+        } else {
+            self.config.refit_every.min(10)
+        };
+        if new >= every as u64 {
+            self.refit();
+        }
+    }
+
+    fn predict(&self, horizon: &Horizon) -> Trajectory {
+        let Some(obs) = self.last else {
+            return Trajectory::default();
+        };
+        let Some(m) = self.model.as_ref().filter(|_| self.is_trained()) else {
+            return ConstantSpeed::from_observation(&obs, horizon);
+        };
+        let (Some(down), Some(up), Some(ad), Some(au)) = (&m.down, &m.up, m.alpha_d, m.alpha_u)
+        else {
+            return ConstantSpeed::from_observation(&obs, horizon);
+        };
+        let road = &self.road;
+        let o = self.config.orders;
+        let ny = o.output_lags().max(1);
+        let nu = o.input_lags().max(1);
+        let now_t = (obs.t / self.config.dt).round() * self.config.dt;
+        let past_v = history(&self.store, ny, now_t, obs.v, |x| x.v);
+        let past_s = history(&self.store, nu, now_t, obs.s, |x| x.s);
+        let offsets = |f: fn(f64) -> f64| -> Vec<f64> {
+            std::iter::once(obs.v)
+                .chain(past_v.iter().copied())
+                .take(ny)
+                .map(|v| f(v - m.v_cc))
+                .collect()
+        };
+        let mut yd = offsets(|d| d.max(0.0));
+        let mut yu = offsets(|d| d.min(0.0));
+        let angles: Vec<f64> = std::iter::once(obs.s)
+            .chain(past_s.iter().copied())
+            .take(nu)
+            .map(|s| road.angle(s))
+            .collect();
+        let mut ud: Vec<f64> = angles.iter().map(|&a| self.down_input(a, ad)).collect();
+        let mut uu: Vec<f64> = angles.iter().map(|&a| self.up_input(a, au)).collect();
+        let v_max = m.v_dhsc.max(m.v_cc);
+        integrate(obs.t, obs.s, obs.v, self.config.dt, horizon, |s_prev, k| {
+            if k > 1 {
+                let a = road.angle(s_prev);
+                ud.insert(0, self.down_input(a, ad));
+                ud.truncate(nu);
+                uu.insert(0, self.up_input(a, au));
+                uu.truncate(nu);
+            }
+            // The downhill model only raises, the uphill model only lowers the speed.
+            let d = arx_step(down, &mut yd, &ud).max(0.0);
+            let u = arx_step(up, &mut yu, &uu).min(0.0);
+            yd[0] = d;
+            yu[0] = u;
+            let mut v = m.v_cc + d + u;
+            if v > v_max {
+                v = v_max;
+                if self.config.dhsc_state {
+                    yd[0] = (v_max - m.v_cc - u).max(0.0);
+                }
+            }
+            v
+        })
+    }
+
+    fn is_trained(&self) -> bool {
+        self.model
+            .as_ref()
+            .is_some_and(|m| m.down.is_some() && m.up.is_some())
+    }
+
+    fn estimates(&self) -> Estimates {
+        Estimates {
+            v_cc: self.model.as_ref().map(|m| m.v_cc),
+            v_dhsc: self.model.as_ref().map(|m| m.v_dhsc),
+            controller: None,
+        }
+    }
+
+    fn reset(&mut self) {
+        self.store.clear();
+        self.last = None;
+        self.model = None;
+        self.closed_at_fit = 0;
+    }
+}

@@ -1,0 +1,399 @@
+//! Identification studies: `study greybox` (section 3.4 of the thesis) and `study blackbox`
+//! (ARX vs the switched predictors, chapter 4 vs section 5.2), plus the leader-log generator they
+//! and the tests use.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use nalgebra::{DMatrix, DVector};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use serde::Serialize;
+
+use crate::control::{self, ControllerKind, CruiseControl, SetSpeeds, TargetController};
+use crate::evaluate::{evaluate_log, EvaluationReport, LeaderLog};
+use crate::predict::{self, ArxPredictor, Predictor, SwitchedArx};
+use crate::predict::switched_arx::SwitchedArxConfig;
+use crate::road::Road;
+use crate::sim::{run_leader, Clock};
+use crate::sysid::least_squares::{condition_number, least_squares};
+use crate::vehicle::{presets, TruckParams, Truck};
+
+/// How a leader log is produced from a simulated leader.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LeaderLogOptions {
+    /// Simulation step [s].
+    pub dt: f64,
+    /// Logging period [s].
+    pub log_every_s: f64,
+    /// Radar speed noise std [m/s] (thesis: 0.125) and position noise std [m].
+    pub speed_noise_std: f64,
+    pub position_noise_std: f64,
+    pub seed: u64,
+    /// Stop after this time [s] (or at the end of the road).
+    pub max_duration_s: f64,
+}
+
+impl Default for LeaderLogOptions {
+    fn default() -> Self {
+        LeaderLogOptions {
+            dt: 0.1,
+            log_every_s: 1.0,
+            speed_noise_std: 0.125,
+            position_noise_std: 0.1,
+            seed: 1,
+            max_duration_s: 20_000.0,
+        }
+    }
+}
+
+/// Simulates a leader over the whole road (from its start at v_CC) and logs it as the observer
+/// would see it: every `log_every_s`, position and speed with Gaussian measurement noise.
+pub fn simulate_leader_log(
+    road: &Road,
+    params: TruckParams,
+    controller: &mut dyn TargetController,
+    speeds: SetSpeeds,
+    opts: &LeaderLogOptions,
+) -> LeaderLog {
+    let clock = Clock {
+        dt: opts.dt,
+        duration_s: opts.max_duration_s,
+        distance_m: road.length() - 20.0,
+    };
+    let run = run_leader(road, params, controller, road.start(), speeds.v_cc, &clock, |_| {});
+    let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
+    let noise = |std: f64, rng: &mut ChaCha8Rng| {
+        if std > 0.0 {
+            Normal::new(0.0, std).map(|n| n.sample(rng)).unwrap_or(0.0)
+        } else {
+            0.0
+        }
+    };
+    let mut log = LeaderLog {
+        true_v: Some(Vec::new()),
+        controller: Some(Vec::new()),
+        ..Default::default()
+    };
+    let every = (opts.log_every_s / opts.dt).round().max(1.0) as usize;
+    for x in run.samples.iter().step_by(every) {
+        log.t.push(x.t);
+        log.s.push((x.s + noise(opts.position_noise_std, &mut rng)).clamp(road.start(), road.end()));
+        log.v.push(x.v + noise(opts.speed_noise_std, &mut rng));
+        log.true_v.as_mut().unwrap().push(x.v);
+        log.controller.as_mut().unwrap().push(run.controller);
+    }
+    log
+}
+
+/// The acceptance scenario: the 108 km VECTO long-haul road, vecto40t, v_CC 80 / v_DHSC 84 km/h.
+pub fn long_haul_road(manifest_dir: &Path) -> anyhow::Result<Road> {
+    Ok(Road::from_csv(
+        manifest_dir.join("scenarios/roads/vecto301_long_haul_10m.csv"),
+    )?)
+}
+
+/// A leader on `road` with the acceptance set-up: vecto40t, v_CC 80 / v_DHSC 84 km/h, 1 s log.
+pub fn default_leader(road: &Road, kind: ControllerKind, seed: u64) -> LeaderLog {
+    let speeds = SetSpeeds::default();
+    let mut c = control::make(kind, speeds);
+    simulate_leader_log(
+        road,
+        presets::vecto40t(),
+        c.as_mut(),
+        speeds,
+        &LeaderLogOptions {
+            seed,
+            ..Default::default()
+        },
+    )
+}
+
+// ---------------------------------------------------------------------------------------------
+// study greybox
+
+#[derive(Debug, Clone, clap::Args)]
+pub struct GreyboxArgs {
+    /// Road profile (the thesis used Södertälje-Norrköping; we use the VECTO long-haul road).
+    #[arg(long, default_value = "scenarios/roads/vecto301_long_haul_10m.csv")]
+    pub road: PathBuf,
+    /// Radar speed noise std of the noisy cases [m/s].
+    #[arg(long, default_value_t = 0.125)]
+    pub noise: f64,
+    /// Sampling period [s].
+    #[arg(long, default_value_t = 0.5)]
+    pub sample_s: f64,
+    /// Data length [s].
+    #[arg(long, default_value_t = 1200.0)]
+    pub duration_s: f64,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct GreyboxCase {
+    pub name: &'static str,
+    pub closed_loop: bool,
+    pub noise_std: f64,
+    /// Relative errors of k_e, k_a, k_r, k_g.
+    pub relative_errors: [f64; 4],
+    /// Condition number of the (column-scaled) regressor matrix.
+    pub condition_number: f64,
+    /// Round-off bound: condition number x machine epsilon.
+    pub roundoff_bound: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct GreyboxStudy {
+    pub cases: Vec<GreyboxCase>,
+    pub explanation: String,
+}
+
+impl std::fmt::Display for GreyboxStudy {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(f, "Grey-box least squares (section 3.4): relative errors of the estimated coefficients")?;
+        writeln!(
+            f,
+            "{:<38} {:>10} {:>10} {:>10} {:>10} {:>10}",
+            "case", "k_e", "k_a", "k_r", "k_g", "cond"
+        )?;
+        for c in &self.cases {
+            let e = c.relative_errors;
+            writeln!(
+                f,
+                "{:<38} {:>10.1e} {:>10.1e} {:>10.1e} {:>10.1e} {:>10.1e}",
+                c.name, e[0], e[1], e[2], e[3], c.condition_number
+            )?;
+        }
+        writeln!(f)?;
+        write!(f, "{}", self.explanation)
+    }
+}
+
+/// Data of one greybox case: speed samples (possibly noisy), positions, known torque.
+struct GreyboxData {
+    v: Vec<f64>,
+    s: Vec<f64>,
+    torque: Vec<f64>,
+}
+
+/// Simulates (3.11) for the thesis truck (Table 3.2) with forward Euler at the sampling period,
+/// the torque held over each period. This is the model structure the regression assumes, so the
+/// backward-difference acceleration is exact and noise-free estimates must be exact to round-off.
+fn greybox_data(road: &Road, closed_loop: bool, args: &GreyboxArgs, noise: f64) -> GreyboxData {
+    let p = presets::thesis();
+    let (ke, ka, kr, kg, m) = (p.k_e(0), p.k_a(), p.k_r(), p.k_g(), p.m_tot(0));
+    let dt = args.sample_s;
+    let speeds = SetSpeeds::default();
+    let mut cc = CruiseControl::new(speeds);
+    let mut truck = Truck::new(p.clone(), road.start(), speeds.v_cc);
+    let n = (args.duration_s / dt).round() as usize;
+    let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
+    let normal = Normal::new(0.0, noise.max(1e-300)).expect("valid std");
+    let (mut s, mut v) = (road.start(), speeds.v_cc);
+    let mut data = GreyboxData {
+        v: Vec::with_capacity(n + 1),
+        s: Vec::with_capacity(n + 1),
+        torque: Vec::with_capacity(n + 1),
+    };
+    for k in 0..=n {
+        let te = if closed_loop {
+            truck.s = s;
+            truck.v = v;
+            let cmd = cc.command(&truck, road, k as f64 * dt, dt);
+            // Brakes are counted as engine torque, as in the thesis' simulation (3.3).
+            cmd.engine_torque_nm
+                .clamp(p.coast_torque(v, 0), p.max_torque(v, 0))
+                - cmd.brake_force_n.min(p.max_brake_force(v)) / ke
+        } else {
+            2500.0
+        };
+        let noisy = if noise > 0.0 { v + normal.sample(&mut rng) } else { v };
+        data.v.push(noisy);
+        data.s.push(s);
+        data.torque.push(te);
+        let alpha = road.angle(s);
+        let a = (ke * te - ka * v * v - kr * alpha.cos() - kg * alpha.sin()) / m;
+        s += v * dt;
+        v = (v + a * dt).max(0.0);
+    }
+    data
+}
+
+fn greybox_case(
+    road: &Road,
+    name: &'static str,
+    closed_loop: bool,
+    noise: f64,
+    args: &GreyboxArgs,
+) -> anyhow::Result<GreyboxCase> {
+    let p = presets::thesis();
+    let m = p.m_tot(0);
+    let truth = [p.k_e(0) / m, p.k_a() / m, p.k_r() / m, p.k_g() / m];
+    let d = greybox_data(road, closed_loop, args, noise);
+    let rows = d.v.len() - 1;
+    // (3.13)-(3.15): a = theta . (T_e, -v^2, -cos alpha, -sin alpha), acceleration by backward Euler.
+    let phi = DMatrix::from_fn(rows, 4, |r, c| {
+        let (v, alpha) = (d.v[r], road.angle(d.s[r]));
+        match c {
+            0 => d.torque[r],
+            1 => -v * v,
+            2 => -alpha.cos(),
+            _ => -alpha.sin(),
+        }
+    });
+    let y = DVector::from_fn(rows, |r, _| (d.v[r + 1] - d.v[r]) / args.sample_s);
+    // Column scaling so that the solver's accuracy is not limited by the units of the regressors.
+    let scale: Vec<f64> = (0..4).map(|c| phi.column(c).norm()).collect();
+    let scaled = DMatrix::from_fn(rows, 4, |r, c| phi[(r, c)] / scale[c]);
+    let theta = least_squares(&scaled, &y)?;
+    let mut rel = [0.0; 4];
+    for i in 0..4 {
+        rel[i] = ((theta[i] / scale[i]) - truth[i]).abs() / truth[i].abs();
+    }
+    let cond = condition_number(&scaled);
+    Ok(GreyboxCase {
+        name,
+        closed_loop,
+        noise_std: noise,
+        relative_errors: rel,
+        condition_number: cond,
+        roundoff_bound: cond * f64::EPSILON,
+    })
+}
+
+pub const GREYBOX_EXPLANATION: &str = "\
+Noise-free data are generated by the very model the regression assumes, so both noise-free cases
+recover the coefficients to round-off (condition number x machine epsilon). With 0.125 m/s radar
+noise the backward-difference acceleration carries noise of 0.125*sqrt(2)/0.5 = 0.35 m/s^2, far
+above the accelerations the forces cause, and v^2 in the regressor is noisy too (errors in
+variables bias least squares). In closed loop it is worse, as the thesis explains (3.6): the cruise
+control keeps v near v_CC, so the drag term k_a v^2 is almost constant, and cos(alpha) ~ 1 makes
+the rolling-resistance term almost constant too: the two columns are nearly collinear and their
+contributions cannot be separated (k_a and k_r get the largest errors, they are also the smallest
+forces). The controller also raises T_e whenever alpha rises, correlating the engine and gravity
+terms. Identification of the physical coefficients from noisy closed-loop data is therefore not
+practical, which motivates the black-box and switched models of chapters 4 and 5.
+";
+
+/// The four cases of section 3.4 (Tables 3.3-3.6).
+pub fn greybox(args: &GreyboxArgs) -> anyhow::Result<GreyboxStudy> {
+    let road = Road::from_csv(&args.road)?;
+    let cases = vec![
+        greybox_case(&road, "constant torque, open loop, noise free", false, 0.0, args)?,
+        greybox_case(&road, "constant torque, open loop, noisy", false, args.noise, args)?,
+        greybox_case(&road, "cruise control, closed loop, noise free", true, 0.0, args)?,
+        greybox_case(&road, "cruise control, closed loop, noisy", true, args.noise, args)?,
+    ];
+    Ok(GreyboxStudy {
+        cases,
+        explanation: GREYBOX_EXPLANATION.to_string(),
+    })
+}
+
+// ---------------------------------------------------------------------------------------------
+// study blackbox
+
+#[derive(Debug, Clone, clap::Args)]
+pub struct BlackboxArgs {
+    /// Road profile.
+    #[arg(long, default_value = "scenarios/roads/vecto301_long_haul_10m.csv")]
+    pub road: PathBuf,
+    /// Train on the first seconds.
+    #[arg(long, default_value_t = 1200.0)]
+    pub train_until: f64,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct BlackboxRow {
+    pub leader: ControllerKind,
+    pub predictor: String,
+    pub thesis_rmse: f64,
+    pub thesis_nrmse: f64,
+    pub horizon_rmse_60_150: f64,
+    pub constant_rmse_60_150: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct BlackboxStudy {
+    pub train_until_s: f64,
+    pub rows: Vec<BlackboxRow>,
+}
+
+impl std::fmt::Display for BlackboxStudy {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "Black box vs switched predictors, train on t < {} s, test on the rest (thesis mode: NRMSE (4.7))",
+            self.train_until_s
+        )?;
+        writeln!(
+            f,
+            "{:<7} {:<26} {:>10} {:>8} {:>16} {:>16}",
+            "leader", "predictor", "RMSE m/s", "NRMSE", "RMSE 60-150 s", "constant 60-150"
+        )?;
+        for r in &self.rows {
+            writeln!(
+                f,
+                "{:<7} {:<26} {:>10.3} {:>8.3} {:>16.3} {:>16.3}",
+                r.leader.as_str(),
+                r.predictor,
+                r.thesis_rmse,
+                r.thesis_nrmse,
+                r.horizon_rmse_60_150,
+                r.constant_rmse_60_150
+            )
+        ?;
+        }
+        Ok(())
+    }
+}
+
+/// The predictors compared by `study blackbox`, with a label each.
+pub fn blackbox_predictors(road: &Arc<Road>) -> Vec<(String, Box<dyn Predictor>)> {
+    let mut out: Vec<(String, Box<dyn Predictor>)> = vec![
+        ("arx".into(), Box::new(ArxPredictor::new(road.clone()))),
+        (
+            "switched_arx (thesis 5.2)".into(),
+            Box::new(SwitchedArx::with_config(road.clone(), SwitchedArxConfig::thesis())),
+        ),
+        ("switched_arx".into(), Box::new(SwitchedArx::new(road.clone()))),
+    ];
+    for name in ["switched_greybox", "auto"] {
+        if let Ok(p) = predict::make(name, road.clone()) {
+            out.push((name.into(), p));
+        }
+    }
+    out
+}
+
+pub fn score(log: &LeaderLog, p: &mut dyn Predictor, train_until: f64) -> anyhow::Result<EvaluationReport> {
+    evaluate_log(log, p, train_until, 150.0)
+}
+
+/// ARX vs switched predictors on CC and LACC leaders of the long-haul scenario, same split.
+pub fn blackbox(args: &BlackboxArgs) -> anyhow::Result<BlackboxStudy> {
+    let road = Arc::new(Road::from_csv(&args.road)?);
+    let mut rows = Vec::new();
+    for kind in [ControllerKind::Cc, ControllerKind::Lacc] {
+        let log = default_leader(&road, kind, args.seed);
+        for (label, mut p) in blackbox_predictors(&road) {
+            let r = score(&log, p.as_mut(), args.train_until)?;
+            rows.push(BlackboxRow {
+                leader: kind,
+                predictor: label,
+                thesis_rmse: r.thesis_mode.rmse,
+                thesis_nrmse: r.thesis_mode.nrmse,
+                horizon_rmse_60_150: r.horizon_mode.rmse_60_150,
+                constant_rmse_60_150: r.horizon_mode.constant_rmse_60_150,
+            });
+        }
+    }
+    Ok(BlackboxStudy {
+        train_until_s: args.train_until,
+        rows,
+    })
+}

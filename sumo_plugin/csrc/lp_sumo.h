@@ -1,0 +1,68 @@
+/* C shim over the libsumo (or libtraci) C++ API for leadpredict-sumo.
+ *
+ * Every function returns LP_OK (0) or LP_ERROR; after LP_ERROR, lp_last_error() gives the message of the
+ * C++ exception that was caught (thread-local). Strings and arrays handed out through `out` pointers live
+ * in thread-local buffers that stay valid until the next call of a shim function on the same thread.
+ * String lists are returned as `count` NUL-terminated strings packed back to back. */
+#ifndef LP_SUMO_H
+#define LP_SUMO_H
+
+#include <stddef.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define LP_OK 0
+#define LP_ERROR 1
+
+/* The message of the last error on this thread ("" if none). */
+const char* lp_last_error(void);
+
+/* 1 when built against libsumo (in-process), 0 for libtraci (socket). */
+int lp_is_libsumo(void);
+
+/* Starts a simulation with SUMO command-line options (`args`, without the program name). With libtraci,
+ * `binary` (e.g. "sumo" or "sumo-gui", with path) is started as a server; libsumo ignores it. */
+int lp_simulation_start(const char* binary, const char* const* args, size_t n_args);
+int lp_simulation_step(double target_time);
+int lp_simulation_close(void);
+int lp_simulation_time(double* out);
+int lp_simulation_delta_t(double* out);
+int lp_simulation_min_expected(int* out);
+int lp_simulation_departed(const char** out, size_t* count);
+int lp_simulation_arrived(const char** out, size_t* count);
+int lp_simulation_colliding(const char** out, size_t* count);
+int lp_simulation_distance_road(const char* edge1, double pos1, const char* edge2, double pos2, double* out);
+
+int lp_vehicle_ids(const char** out, size_t* count);
+int lp_vehicle_type(const char* veh, const char** out);
+int lp_vehicle_speed(const char* veh, double* out);
+int lp_vehicle_lane_position(const char* veh, double* out);
+int lp_vehicle_road_id(const char* veh, const char** out);
+int lp_vehicle_lane_id(const char* veh, const char** out);
+int lp_vehicle_route_index(const char* veh, int* out);
+int lp_vehicle_route(const char* veh, const char** out, size_t* count);
+/* Front-bumper position x, y, z [m]. */
+int lp_vehicle_position3d(const char* veh, double* x, double* y, double* z);
+int lp_vehicle_slope_deg(const char* veh, double* out);
+int lp_vehicle_length(const char* veh, double* out);
+int lp_vehicle_min_gap(const char* veh, double* out);
+int lp_vehicle_distance(const char* veh, double* out);
+int lp_vehicle_fuel_mg_per_s(const char* veh, double* out);
+/* Leader within `range` m: *found = 0 when none; else its id and the bumper-to-bumper gap minus the
+ * ego's minGap, as SUMO reports it. */
+int lp_vehicle_leader(const char* veh, double range, int* found, const char** leader, double* gap);
+int lp_vehicle_set_speed(const char* veh, double speed);
+int lp_vehicle_set_speed_mode(const char* veh, int mode);
+int lp_vehicle_set_lane_change_mode(const char* veh, int mode);
+
+int lp_lane_length(const char* lane, double* out);
+/* Lane shape as x, y, z triples (`*n_points` points; z is 0 when the network has none). */
+int lp_lane_shape(const char* lane, const double** xyz, size_t* n_points);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif

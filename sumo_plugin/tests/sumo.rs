@@ -1,0 +1,97 @@
+//! Tests that drive SUMO. libsumo runs one simulation per process and is not thread-safe, so every
+//! test here takes the same lock (they share this one test binary).
+
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+use leadpredict::road::Road;
+use leadpredict_sumo::{RouteGeometry, Sumo};
+
+static SUMO_LOCK: Mutex<()> = Mutex::new(());
+
+fn lock() -> std::sync::MutexGuard<'static, ()> {
+    SUMO_LOCK.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+}
+
+fn scenario(name: &str) -> PathBuf {
+    repo().join("scenarios/sumo").join(name)
+}
+
+struct NetworkMeta {
+    profile: Road,
+    start: f64,
+    shape_step: f64,
+}
+
+fn network_meta(net: &str) -> NetworkMeta {
+    let text = std::fs::read_to_string(scenario("networks.json")).unwrap();
+    let json: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let m = &json[net];
+    NetworkMeta {
+        profile: Road::from_csv(repo().join(m["profile"].as_str().unwrap())).unwrap(),
+        start: m["profile_start_m"].as_f64().unwrap(),
+        shape_step: m["shape_step_m"].as_f64().unwrap(),
+    }
+}
+
+/// SUMO's slope and height under a truck driving the hilly network match the VECTO profile the
+/// network was built from: the slope is that of the 50 m shape segment under the front bumper,
+/// i.e. atan of the profile's mean grade over that segment.
+#[test]
+fn slope_and_elevation_match_profile() {
+    let _guard = lock();
+    let meta = network_meta("hilly20");
+    let cfg = scenario("hilly20.sumocfg");
+    let mut sumo = Sumo::start(&["-c", cfg.to_str().unwrap(), "--no-warnings", "true"]).unwrap();
+    let veh = "p1_0";
+    let mut geometry: Option<RouteGeometry> = None;
+    let (mut samples, mut worst_slope, mut worst_z, mut worst_map) = (0, 0.0f64, 0.0f64, 0.0f64);
+    let mut slopes = Vec::new();
+    while sumo.time().unwrap() < 1200.0 && sumo.min_expected().unwrap() > 0 {
+        sumo.step().unwrap();
+        if !sumo.vehicle_ids().unwrap().iter().any(|v| v == veh) {
+            continue;
+        }
+        let geom = geometry.get_or_insert_with(|| {
+            RouteGeometry::build(&sumo, veh, &sumo.route(veh).unwrap()).unwrap()
+        });
+        let [x, _, z] = sumo.position3d(veh).unwrap();
+        let slope = sumo.slope_deg(veh).unwrap();
+        let s_profile = meta.start + x;
+        let x0 = (x / meta.shape_step).floor() * meta.shape_step;
+        let frac = x - x0;
+        // Near a shape point the segment under the bumper is ambiguous.
+        if !(0.5..meta.shape_step - 0.5).contains(&frac) {
+            continue;
+        }
+        let a = meta.start + x0;
+        let expected = meta.profile.mean_grade(a, a + meta.shape_step).atan().to_degrees();
+        worst_slope = worst_slope.max((slope - expected).abs());
+        worst_z = worst_z.max((z - meta.profile.elevation(s_profile)).abs());
+        // The plugin's own slope map (from the lane shapes) agrees with SUMO at its route position.
+        let s_route = geom.position(
+            sumo.route_index(veh).unwrap() as usize,
+            &sumo.road_id(veh).unwrap(),
+            sumo.lane_position(veh).unwrap(),
+        );
+        worst_map = worst_map.max((geom.road().angle(s_route).to_degrees() - slope).abs());
+        slopes.push(slope);
+        samples += 1;
+    }
+    sumo.close().unwrap();
+    assert!(samples > 5000, "truck sampled only {samples} times");
+    // Coordinates are written with 1 mm resolution: over a 50 m segment that is 2e-5 rad = 0.0011 deg;
+    // a linearly interpolated height between 50 m points differs from the 10 m-bin profile by at most
+    // (max grade change) x (segment) / 4 ~ 0.06 x 50 / 4 = 0.75 m.
+    assert!(worst_slope < 0.003, "getSlope differs from the profile by {worst_slope} deg");
+    assert!(worst_z < 0.75, "height differs from the profile by {worst_z} m");
+    // The route map maps position with the 3D lane length; a shape point boundary may shift by < 0.5 m.
+    assert!(worst_map < 0.003, "route slope map differs from getSlope by {worst_map} deg");
+    let (lo, hi) = slopes.iter().fold((f64::MAX, f64::MIN), |(l, h), &s| (l.min(s), h.max(s)));
+    // The hilly slice has grades of several percent both ways.
+    assert!(lo < -2.0 && hi > 2.0, "slopes only span {lo}..{hi} deg");
+}

@@ -1,0 +1,320 @@
+//! Closed-loop tests of the MPC follower behind a CC leader on a hilly synthetic road.
+
+use std::sync::Arc;
+
+use leadpredict::control::{ControllerKind, CruiseControl, SetSpeeds, TargetController};
+use leadpredict::follow::FollowerController;
+use leadpredict::mpc::{FallbackReason, MpcConfig, MpcFollower};
+use leadpredict::predict::{ConstantSpeed, PerfectInformation, Predictor};
+use leadpredict::road::{Road, RoadBuilder};
+use leadpredict::sensor::SensorConfig;
+use leadpredict::sim::{run_follower, run_leader, Clock, FollowerRun, FollowerStart, LeaderRun};
+use leadpredict::vehicle::{presets, Command, Truck};
+
+const DESIRED_GAP: f64 = 24.0;
+
+fn hilly_road() -> Road {
+    // 3 % grades: steep enough that a 40 t truck slows uphill at full load and has to brake
+    // (DHSC) downhill, which is where anticipation saves fuel.
+    RoadBuilder::new("hills", 10.0)
+        .flat(1000.0)
+        .hills(5, 1200.0, 0.03, 800.0)
+        .hills(3, 1500.0, -0.025, 800.0)
+        .flat(2000.0)
+        .build()
+}
+
+fn clock(duration_s: f64, distance_m: f64) -> Clock {
+    Clock {
+        dt: 0.1,
+        duration_s,
+        distance_m,
+    }
+}
+
+fn leader_run(road: &Road, controller: &mut dyn TargetController, clock: &Clock) -> LeaderRun {
+    run_leader(
+        road,
+        presets::vecto40t(),
+        controller,
+        DESIRED_GAP,
+        80.0 / 3.6,
+        clock,
+        |_| {},
+    )
+}
+
+fn follow(
+    road: &Arc<Road>,
+    leader: &LeaderRun,
+    config: MpcConfig,
+    predictor: Box<dyn Predictor>,
+    sensors: &SensorConfig,
+    clock: &Clock,
+) -> (FollowerRun, MpcFollower) {
+    let params = presets::vecto40t();
+    let mut mpc = MpcFollower::new(config, predictor, Arc::clone(road), &params);
+    let start = FollowerStart {
+        params,
+        gap_m: DESIRED_GAP,
+        v0: 80.0 / 3.6,
+        control_dt: 0.1,
+    };
+    let run = run_follower(road, leader, &start, &mut mpc, sensors, 7, clock);
+    (run, mpc)
+}
+
+fn perfect(leader: &LeaderRun) -> Box<dyn Predictor> {
+    Box::new(PerfectInformation::new(Arc::new(leader.truth())))
+}
+
+fn describe(name: &str, run: &FollowerRun, mpc: &MpcFollower) -> String {
+    let t = &run.totals;
+    let mut ms = mpc.solve_times_ms().to_vec();
+    ms.sort_by(f64::total_cmp);
+    let median = ms.get(ms.len() / 2).copied().unwrap_or(f64::NAN);
+    format!(
+        "{name}: fuel {:.3} kg, work {:.3e} J, brake {:.3e} J, gap min {:.2} mean {:.2} m, \
+         collisions {}, solves {}, median {:.2} ms",
+        t.totals.fuel_kg,
+        t.totals.engine_work_j,
+        t.totals.brake_energy_j,
+        t.min_gap_m,
+        t.mean_gap_m,
+        t.collisions,
+        ms.len(),
+        median
+    )
+}
+
+/// Fuel per metre driven, so runs that end a few metres apart compare fairly.
+fn fuel_per_km(run: &FollowerRun) -> f64 {
+    run.totals.totals.fuel_kg / (run.totals.totals.distance_m / 1000.0)
+}
+
+#[test]
+fn config_parses_with_defaults_and_rejects_unknown_fields() {
+    let c: MpcConfig = toml::from_str("desired_gap_m = 30.0\n[weights]\ngap = 2.0\n").unwrap();
+    assert_eq!(c.desired_gap_m, 30.0);
+    assert_eq!(c.weights.gap, 2.0);
+    assert_eq!(c.horizon_s, MpcConfig::default().horizon_s);
+    assert!((c.safe_gap_m() - 15.0).abs() < 1e-12);
+    assert!(toml::from_str::<MpcConfig>("desired_gap = 30.0\n").is_err());
+    let bad = MpcConfig {
+        dt_s: 0.0,
+        ..MpcConfig::default()
+    };
+    assert!(bad.validate().unwrap_err().contains("dt_s"));
+    assert!(MpcConfig::default().validate().is_ok());
+}
+
+#[test]
+fn default_grid_spans_the_thesis_horizon() {
+    let g = MpcConfig::full_resolution().grid();
+    assert_eq!(g.steps(), 150);
+    assert!((g.tau[150] - 150.0).abs() < 1e-9);
+    let fast = MpcConfig::default().grid();
+    assert!((fast.tau[fast.steps()] - 150.0).abs() < 1e-9);
+}
+
+#[test]
+fn follows_on_hills_without_collision_and_perfect_information_saves_fuel() {
+    let road = Arc::new(hilly_road());
+    let clk = clock(3000.0, road.length() - 500.0);
+    let mut cc = CruiseControl::new(SetSpeeds::default());
+    let leader = leader_run(&road, &mut cc, &clk);
+    let sensors = SensorConfig::default();
+    let cfg = MpcConfig::default();
+    let safe = cfg.safe_gap_m();
+    let (constant, mpc_c) = follow(
+        &road,
+        &leader,
+        cfg.clone(),
+        Box::new(ConstantSpeed::new()),
+        &sensors,
+        &clk,
+    );
+    let (perf, mpc_p) = follow(&road, &leader, cfg, perfect(&leader), &sensors, &clk);
+    eprintln!("{}", describe("constant", &constant, &mpc_c));
+    eprintln!("{}", describe("perfect", &perf, &mpc_p));
+    for (run, mpc) in [(&constant, &mpc_c), (&perf, &mpc_p)] {
+        assert_eq!(run.totals.collisions, 0);
+        assert!(run.totals.min_gap_m >= safe, "{}", describe("run", run, mpc));
+        // The follower keeps up: it covers (nearly) the leader's distance.
+        assert!(run.totals.totals.distance_m > leader.totals.distance_m - 100.0);
+        // The QP solved essentially always.
+        assert!(mpc.status().qp.is_some_and(|s| s.usable()));
+    }
+    assert!(
+        fuel_per_km(&perf) < fuel_per_km(&constant),
+        "perfect {} vs constant {} kg/km",
+        fuel_per_km(&perf),
+        fuel_per_km(&constant)
+    );
+}
+
+/// A leader that cruises, then brakes at a constant deceleration to a stop.
+struct EmergencyBrake {
+    cc: CruiseControl,
+    at_s: f64,
+    decel: f64,
+}
+
+impl TargetController for EmergencyBrake {
+    fn kind(&self) -> ControllerKind {
+        ControllerKind::Cc
+    }
+
+    fn command(&mut self, truck: &Truck, road: &Road, t: f64, dt: f64) -> Command {
+        if t < self.at_s {
+            return self.cc.command(truck, road, t, dt);
+        }
+        let p = &truck.params;
+        // Brake force for the requested deceleration given the resistance (engine drag included).
+        let drag = -truck.k_e() * truck.coast_torque();
+        let need = p.m_tot(truck.gear) * self.decel - p.resistance(truck.v, road.angle(truck.s));
+        Command {
+            engine_torque_nm: f64::NEG_INFINITY,
+            brake_force_n: (need - drag).max(0.0),
+        }
+    }
+
+    fn reset(&mut self) {
+        self.cc.reset();
+    }
+}
+
+fn emergency_leader(road: &Road, at_s: f64, clk: &Clock) -> LeaderRun {
+    let mut ctl = EmergencyBrake {
+        cc: CruiseControl::new(SetSpeeds::default()),
+        at_s,
+        decel: 3.0,
+    };
+    leader_run(road, &mut ctl, clk)
+}
+
+#[test]
+fn leader_emergency_braking_from_80_kmh_gives_no_collision() {
+    let road = Arc::new(RoadBuilder::new("flat", 10.0).flat(6000.0).build());
+    let clk = clock(120.0, 5000.0);
+    let leader = emergency_leader(&road, 60.0, &clk);
+    let v_end = leader.samples.last().unwrap().v;
+    assert!(v_end < 0.1, "the leader stops ({v_end} m/s)");
+    for predictor in [
+        Box::new(ConstantSpeed::new()) as Box<dyn Predictor>,
+        perfect(&leader),
+    ] {
+        let name = predictor.name();
+        let (run, mpc) = follow(
+            &road,
+            &leader,
+            MpcConfig::default(),
+            predictor,
+            &SensorConfig::default(),
+            &clk,
+        );
+        eprintln!("{}", describe(name, &run, &mpc));
+        assert_eq!(run.totals.collisions, 0, "{name}");
+        assert!(run.totals.min_gap_m > 0.0, "{name}");
+    }
+}
+
+#[test]
+fn radar_dropouts_of_5_s_with_emergency_braking_inside_one_give_no_collision() {
+    let road = Arc::new(hilly_road());
+    let clk = clock(400.0, 9000.0);
+    // The leader starts braking 2 s into the third dropout: the follower is blind for 3 s of it.
+    let leader = emergency_leader(&road, 302.0, &clk);
+    let sensors = SensorConfig {
+        dropouts: vec![(100.0, 5.0), (200.0, 5.0), (300.0, 5.0)],
+        ..SensorConfig::default()
+    };
+    for predictor in [
+        Box::new(ConstantSpeed::new()) as Box<dyn Predictor>,
+        perfect(&leader),
+    ] {
+        let name = predictor.name();
+        let (run, mpc) = follow(&road, &leader, MpcConfig::default(), predictor, &sensors, &clk);
+        eprintln!("{}", describe(name, &run, &mpc));
+        assert_eq!(run.totals.collisions, 0, "{name}");
+        assert!(run.totals.min_gap_m > 0.0, "{name}");
+        // Blind but within the hold: the MPC kept running on the propagated prediction.
+        let blind: Vec<_> = run
+            .samples
+            .iter()
+            .filter(|s| !s.radar.target_present)
+            .collect();
+        assert!(blind.len() >= 140, "three dropouts of 5 s at 10 Hz");
+    }
+}
+
+#[test]
+fn lost_target_beyond_the_hold_falls_back_and_says_so() {
+    let road = Arc::new(RoadBuilder::new("flat", 10.0).flat(4000.0).build());
+    let clk = clock(60.0, 3000.0);
+    let mut cc = CruiseControl::new(SetSpeeds::default());
+    let leader = leader_run(&road, &mut cc, &clk);
+    let cfg = MpcConfig::default();
+    let hold = cfg.dropout_hold_s;
+    let sensors = SensorConfig {
+        dropouts: vec![(20.0, 30.0)],
+        ..SensorConfig::default()
+    };
+    let params = presets::vecto40t();
+    let mut mpc = MpcFollower::new(
+        cfg,
+        Box::new(ConstantSpeed::new()),
+        Arc::clone(&road),
+        &params,
+    );
+    let start = FollowerStart {
+        params,
+        gap_m: DESIRED_GAP,
+        v0: 80.0 / 3.6,
+        control_dt: 0.1,
+    };
+    // Run until 20 s + hold + 2 s and look at the status then.
+    let short = clock(20.0 + hold + 2.0, 3000.0);
+    let run = run_follower(&road, &leader, &start, &mut mpc, &sensors, 3, &short);
+    assert_eq!(mpc.status().fallback, Some(FallbackReason::TargetLost));
+    assert!(!mpc.status().target_present);
+    // It slows down while blind instead of driving on.
+    let v_end = run.samples.last().unwrap().own.v;
+    assert!(v_end < 80.0 / 3.6 - 0.5, "{v_end}");
+    let _ = clk;
+}
+
+#[test]
+fn accessors_expose_plan_and_prediction() {
+    let road = Arc::new(hilly_road());
+    let clk = clock(30.0, 5000.0);
+    let mut cc = CruiseControl::new(SetSpeeds::default());
+    let leader = leader_run(&road, &mut cc, &clk);
+    let (_run, mpc) = follow(
+        &road,
+        &leader,
+        MpcConfig::default(),
+        perfect(&leader),
+        &SensorConfig::default(),
+        &clk,
+    );
+    let plan = mpc.plan().expect("a plan after 30 s");
+    let t_end = plan.t0;
+    // The reference speed starts at the measured speed and stays physical.
+    let v_ref = mpc.reference_speed(t_end).unwrap();
+    assert!(v_ref > 15.0 && v_ref < 26.0, "{v_ref}");
+    // Perfect information: the predicted leader speed at +10/+30/+60/+150 s is the truth.
+    let truth = leader.truth();
+    for ahead in [10.0, 30.0, 60.0, 150.0] {
+        let p = mpc.predicted_leader_speed(ahead);
+        let t = t_end + ahead;
+        let k = truth.t.partition_point(|&x| x < t).min(truth.t.len() - 1);
+        if truth.t[k] + 0.05 >= t {
+            // Noise-free truth; the leader run covers only 30 s, past it the last speed is held.
+            assert!((p - truth.v[k]).abs() < 0.05, "{ahead}: {p} vs {}", truth.v[k]);
+        }
+        assert!(p.is_finite());
+    }
+    assert!(mpc.status().solve_ms > 0.0);
+    assert_eq!(mpc.name(), "mpc");
+}
