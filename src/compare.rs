@@ -45,7 +45,7 @@ impl Mode {
 
 /// Wraps a follower to record its predictions' errors against the truth and its solve times.
 struct Recorder<'a> {
-    inner: Box<dyn FollowerController + 'a>,
+    inner: MpcFollower,
     leader: &'a LeaderRun,
     truth_t: Vec<f64>,
     sq_error: f64,
@@ -72,11 +72,12 @@ impl FollowerController for Recorder<'_> {
     }
 
     fn command(&mut self, input: &FollowerInput, truck: &Truck, road: &Road, dt: f64) -> Command {
+        let solves = self.inner.solve_times_ms().len();
         let cmd = self.inner.command(input, truck, road, dt);
-        if let Some(ms) = self.inner.last_solve_ms() {
-            self.solve_ms.push(ms);
-        }
-        if let Some(p) = self.inner.last_prediction().cloned() {
+        if self.inner.solve_times_ms().len() > solves {
+            self.solve_ms
+                .extend_from_slice(&self.inner.solve_times_ms()[solves..]);
+            let p = self.inner.leader_prediction().clone();
             self.record(&p);
         }
         cmd
@@ -213,7 +214,7 @@ pub fn run_mode(sc: &Scenario, leader: &LeaderRun, road: &Arc<Road>, mode: Mode)
         m => m.as_str().to_string(),
     };
     let mut rec = Recorder {
-        inner: Box::new(follower),
+        inner: follower,
         leader,
         truth_t: leader.samples.iter().map(|s| s.t).collect(),
         sq_error: 0.0,
@@ -275,7 +276,10 @@ pub fn compare(sc: &Scenario, leader: &LeaderRun) -> anyhow::Result<(CompareRepo
 /// `leadpredict compare SCENARIO --out DIR`.
 pub fn run(scenario_path: &Path, out: &Path) -> anyhow::Result<CompareReport> {
     let sc = Scenario::load(scenario_path)?;
+    // Refuse bad settings before the long runs.
     mpc_config(&sc)?;
+    predict::make(&sc.raw.follower.predictor, Arc::new(sc.road.clone()))
+        .map_err(|e| anyhow::anyhow!("{}: follower.predictor: {e}", sc.file.display()))?;
     let leader = leader_run(&sc, sc.raw.leader.controller, None);
     let (report, runs) = compare(&sc, &leader)?;
     ensure_dir(out)?;

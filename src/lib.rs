@@ -15,3 +15,4 @@ pub mod vehicle;
 pub mod mpc;
 pub mod evaluate;
 pub mod study;
+pub mod compare;

@@ -26,11 +26,32 @@ enum Command {
         #[arg(long, default_value = "out")]
         out: PathBuf,
     },
+    /// Run the MPC follower with constant-speed, predictor and perfect-information leader futures
+    /// behind the same leader (Table 5.3); write compare.json and plots.
+    Compare {
+        /// Scenario TOML file.
+        scenario: PathBuf,
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+    },
+    /// Evaluate a predictor on a leader log (thesis mode and horizon mode).
+    Evaluate(leadpredict::evaluate::EvaluateArgs),
+    /// Identification studies of chapters 3 and 4.
+    #[command(subcommand)]
+    Study(Study),
+}
+
+#[derive(Subcommand)]
+enum Study {
+    /// Grey-box parameter estimation, the four cases of section 3.4.
+    Greybox(leadpredict::study::GreyboxArgs),
+    /// ARX against the switched predictors, NRMSE (4.7).
+    Blackbox(leadpredict::study::BlackboxArgs),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let command = cli.command.unwrap_or(Command::Simulate {
+    let command = cli.command.unwrap_or(Command::Compare {
         scenario: PathBuf::from("scenarios/long_haul_lacc.toml"),
         out: PathBuf::from("out"),
     });
@@ -40,6 +61,17 @@ fn main() -> ExitCode {
                 print_simulate(&s);
                 println!("wrote {}", out.display());
             })
+        }
+        Command::Compare { scenario, out } => leadpredict::compare::run(&scenario, &out).map(|r| {
+            r.print();
+            println!("wrote {}", out.display());
+        }),
+        Command::Evaluate(args) => leadpredict::evaluate::run(&args).map(|r| println!("{r}")),
+        Command::Study(Study::Greybox(args)) => {
+            leadpredict::study::greybox(&args).map(|r| println!("{r}"))
+        }
+        Command::Study(Study::Blackbox(args)) => {
+            leadpredict::study::blackbox(&args).map(|r| println!("{r}"))
         }
     };
     match result {

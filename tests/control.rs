@@ -124,7 +124,11 @@ fn dhsc_caps_speed_on_long_steep_downhill() {
                 late / KMH,
                 run.brake_j / 1e6
             );
-            assert!(peak < speeds.v_dhsc + 1.0 * KMH, "{name} {kind}: peak {:.2} km/h", peak / KMH);
+            assert!(
+                peak < speeds.v_dhsc + 1.0 * KMH,
+                "{name} {kind}: peak {:.2} km/h",
+                peak / KMH
+            );
             assert!(
                 (late - speeds.v_dhsc).abs() < 1.0 * KMH,
                 "{name} {kind}: held {:.2} km/h",
@@ -149,7 +153,9 @@ fn lacc_avoids_braking_on_a_short_downhill() {
         let run_cc = drive(preset(name), &road, &mut cc, speeds.v_cc, 7000.0, DT);
         let run_lacc = drive(preset(name), &road, &mut lacc, speeds.v_cc, 7000.0, DT);
         let peak = run_lacc.speeds_between(0.0, 7000.0).fold(0.0, f64::max);
-        let dip = run_lacc.speeds_between(0.0, 7000.0).fold(f64::INFINITY, f64::min);
+        let dip = run_lacc
+            .speeds_between(0.0, 7000.0)
+            .fold(f64::INFINITY, f64::min);
         eprintln!(
             "{name}: 600 m at -3 %: brake CC {:.3} MJ, LACC {:.3} MJ; fuel CC {:.1} g, LACC {:.1} g; \
              time CC {:.1} s, LACC {:.1} s; LACC speed {:.1}..{:.1} km/h",
@@ -168,7 +174,10 @@ fn lacc_avoids_braking_on_a_short_downhill() {
             "{name}: LACC braked {:.3} MJ",
             run_lacc.brake_j / 1e6
         );
-        assert!(run_lacc.fuel_g < run_cc.fuel_g, "{name}: LACC used more fuel");
+        assert!(
+            run_lacc.fuel_g < run_cc.fuel_g,
+            "{name}: LACC used more fuel"
+        );
     }
 }
 
@@ -203,9 +212,20 @@ fn lacc_saves_brake_energy_on_the_long_haul_profile() {
             100.0 * time_change
         );
         if name == "vecto40t" {
-            assert!(brake_cut >= 0.25, "{name}: brake energy cut only {:.1} %", 100.0 * brake_cut);
-            assert!(run_lacc.fuel_g <= run_cc.fuel_g, "{name}: LACC used more fuel");
-            assert!(time_change.abs() <= 0.02, "{name}: trip time changed {:.2} %", 100.0 * time_change);
+            assert!(
+                brake_cut >= 0.25,
+                "{name}: brake energy cut only {:.1} %",
+                100.0 * brake_cut
+            );
+            assert!(
+                run_lacc.fuel_g <= run_cc.fuel_g,
+                "{name}: LACC used more fuel"
+            );
+            assert!(
+                time_change.abs() <= 0.02,
+                "{name}: trip time changed {:.2} %",
+                100.0 * time_change
+            );
         }
     }
 }
@@ -223,18 +243,19 @@ fn scratch_tune() {
     let s_end = road.end() - 10.0;
     let mut cc = CruiseControl::new(speeds);
     let run_cc = drive(preset("vecto40t"), &road, &mut cc, speeds.v_cc, s_end, DT);
-    let grid: Vec<(f64, f64, f64, f64, f64)> = std::env::var("GRID")
+    let grid: Vec<(f64, f64, f64, f64, f64, f64)> = std::env::var("GRID")
         .unwrap()
         .split(';')
         .map(|g| {
             let x: Vec<f64> = g.split(',').map(|v| v.parse().unwrap()).collect();
-            (x[0], x[1], x[2], x[3], x[4])
+            (x[0], x[1], x[2], x[3], x[4], x[5])
         })
         .collect();
-    for (dip, boost, lead, margin, dipb) in grid {
+    for (dip, boost, lead, margin, dipb, preview) in grid {
         let cfg = LaccConfig {
             max_dip: dip * KMH,
             max_dip_braking: dipb * KMH,
+            preview_m: preview,
             boost: boost * KMH,
             boost_lead_m: lead,
             peak_margin: margin * KMH,
@@ -243,7 +264,7 @@ fn scratch_tune() {
         let mut lacc = LookAheadCruiseControl::with_config(speeds, cfg);
         let r = drive(preset("vecto40t"), &road, &mut lacc, speeds.v_cc, s_end, DT);
         eprintln!(
-            "dip {dip} dipb {dipb} boost {boost} lead {lead} margin {margin}: brake {:+.1} % fuel {:+.2} % time {:+.2} %",
+            "preview {preview} dip {dip} dipb {dipb} boost {boost} lead {lead} margin {margin}: brake {:+.1} % fuel {:+.2} % time {:+.2} %",
             100.0 * (r.brake_j / run_cc.brake_j - 1.0),
             100.0 * (r.fuel_g / run_cc.fuel_g - 1.0),
             100.0 * (r.duration_s / run_cc.duration_s - 1.0)
@@ -290,5 +311,100 @@ fn scratch_dump() {
             )
             .unwrap();
         }
+    }
+}
+
+#[test]
+fn full_torque_steady_speed_matches_equation_3_11() {
+    // Thesis preset: one gear and a flat 2500 Nm full-load curve, so (3.11) at full torque has
+    // the closed-form steady state k_e T = k_a v^2 + k_r cos(alpha) + k_g sin(alpha).
+    let params = preset("thesis");
+    let torque = 2500.0;
+    let full_load = Command {
+        engine_torque_nm: torque,
+        brake_force_n: 0.0,
+    };
+    for grade in [0.005, 0.01, 0.02] {
+        let road = RoadBuilder::new("grade", 10.0).ramp(1000.0, grade).build();
+        let alpha = grade.atan();
+        let v_ss = params
+            .steady_speed(torque, 0, alpha)
+            .expect("a steady state exists on this grade");
+        // The speed error decays with time constant m_tot / (2 k_a v) (linearised (3.11)):
+        // run 12 of them from 10 m/s so that the transient has died out (e^-12 ~ 6e-6).
+        let tau = params.m_tot(0) / (2.0 * params.k_a() * v_ss);
+        let mut truck = Truck::new(params.clone(), 0.0, 10.0);
+        let steps = (12.0 * tau / DT).ceil() as usize;
+        for _ in 0..steps {
+            truck.step(&road, &full_load, DT);
+        }
+        let rel = (truck.v - v_ss).abs() / v_ss;
+        eprintln!(
+            "grade {:.1} %: simulated {:.4} m/s, analytic {v_ss:.4} m/s (tau {tau:.0} s)",
+            100.0 * grade,
+            truck.v
+        );
+        assert!(rel < 1e-3, "grade {grade}: relative error {rel:e}");
+    }
+    // On +4 % the thesis truck has no steady state at full torque: it keeps losing speed.
+    let road = RoadBuilder::new("steep", 10.0).ramp(1000.0, 0.04).build();
+    assert!(params.steady_speed(torque, 0, 0.04f64.atan()).is_none());
+    let mut truck = Truck::new(params.clone(), 0.0, 22.0);
+    let mut last = truck.v;
+    for _ in 0..300 {
+        truck.step(&road, &full_load, DT);
+        assert!(truck.v < last, "full torque cannot hold speed on +4 %");
+        last = truck.v;
+    }
+}
+
+/// Position and fuel after `t_end` seconds of CC on a hilly road at step `dt`.
+fn cc_run_at_step(params: &TruckParams, road: &Road, dt: f64, t_end: f64) -> (f64, f64, f64) {
+    let mut cc = CruiseControl::new(SetSpeeds::default());
+    let mut truck = Truck::new(params.clone(), 0.0, SetSpeeds::default().v_cc);
+    let steps = (t_end / dt).round() as usize;
+    for k in 0..steps {
+        let cmd = cc.command(&truck, road, k as f64 * dt, dt);
+        truck.step(road, &cmd, dt);
+    }
+    (truck.s, truck.fuel_g, truck.v)
+}
+
+#[test]
+fn integration_converges_with_the_step() {
+    // RK4 alone is 4th order, but the controller samples the state and holds its command over
+    // the step (zero-order hold) and saturates, so the closed loop converges only to first order
+    // in dt: the 0.1 s error should be roughly ten times below the 1 s error, and both small.
+    let road = RoadBuilder::new("hills", 10.0)
+        .flat(500.0)
+        .hills(4, 1000.0, 0.02, 500.0)
+        .hills(2, 800.0, -0.025, 600.0)
+        .build();
+    for name in presets::PRESET_NAMES {
+        let params = preset(name);
+        let t_end = 450.0;
+        let reference = cc_run_at_step(&params, &road, 0.01, t_end);
+        let coarse = cc_run_at_step(&params, &road, 1.0, t_end);
+        let fine = cc_run_at_step(&params, &road, 0.1, t_end);
+        let err = |r: (f64, f64, f64)| ((r.0 - reference.0).abs(), (r.1 / reference.1 - 1.0).abs());
+        let (ds_coarse, df_coarse) = err(coarse);
+        let (ds_fine, df_fine) = err(fine);
+        eprintln!(
+            "{name}: after {t_end} s ({:.0} m): position error {ds_coarse:.3} m at 1 s, {ds_fine:.4} m at 0.1 s; \
+             fuel error {:.3} % at 1 s, {:.4} % at 0.1 s",
+            reference.0,
+            100.0 * df_coarse,
+            100.0 * df_fine
+        );
+        assert!(ds_coarse < 10.0, "{name}: 1 s step off by {ds_coarse} m");
+        assert!(ds_fine < 1.0, "{name}: 0.1 s step off by {ds_fine} m");
+        assert!(
+            ds_fine < 0.3 * ds_coarse.max(1e-3),
+            "{name}: no convergence"
+        );
+        assert!(
+            df_coarse < 0.02 && df_fine < 0.002,
+            "{name}: fuel {df_coarse} {df_fine}"
+        );
     }
 }

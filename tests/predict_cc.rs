@@ -26,3 +26,22 @@ fn explore() {
     println!("{r}");
     println!("{:?}", sw.model());
 }
+
+#[test]
+fn dump() {
+    let road = Arc::new(long_haul_road(Path::new(env!("CARGO_MANIFEST_DIR"))).unwrap());
+    let log = default_leader(&road, ControllerKind::Cc, 1);
+    log.write_csv(Path::new("/tmp/pred1_cc.csv")).unwrap();
+}
+
+#[test]
+fn split_model() {
+    use leadpredict::predict::{Observation, Predictor};
+    let road = Arc::new(long_haul_road(Path::new(env!("CARGO_MANIFEST_DIR"))).unwrap());
+    let log = default_leader(&road, ControllerKind::Cc, 1);
+    let mut sw = SwitchedArx::new(road.clone());
+    for i in 0..1200 {
+        sw.observe(&Observation { t: log.t[i], s: log.s[i], v: log.v[i] });
+        if i % 100 == 99 { println!("{i} trained {} {:?}", sw.is_trained(), sw.model().map(|m| (m.v_cc, m.sigma_cc, m.alpha_d, m.alpha_u, m.down.as_ref().map(|a| a.spectral_radius()), m.up.as_ref().map(|a| a.spectral_radius())))); }
+    }
+}

@@ -225,3 +225,14 @@ fn debug_training() {
         }
     }
 }
+
+#[test]
+#[ignore]
+fn debug_segments() {
+    let log = lacc_log();
+    let mut p = SwitchedGreybox::new(road());
+    for i in 0..log.t.partition_point(|&t| t < TRAIN_S) {
+        p.observe(&obs(log, i));
+    }
+    eprintln!("{:?}", p.segment_spans());
+}

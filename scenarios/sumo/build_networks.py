@@ -235,7 +235,9 @@ def build(name: str, profile_file: str, start: float | None, length: float | Non
         cmd = [
             str(netconvert), "--node-files", str(nod), "--edge-files", str(edg), "-o", str(net),
             "--offset.disable-normalization", "true", "--precision", str(PRECISION),
-            "--no-turnarounds", "true", "--output.street-names", "false", "--xml-validation", "never",
+            "--no-turnarounds", "true",
+            # Keep the profile exactly: netconvert would otherwise smooth steep z changes.
+            "--geometry.max-grade.fix", "false", "--geometry.max-grade", "100", "--output.street-names", "false", "--xml-validation", "never",
         ]
         subprocess.run(cmd, check=True)
     write_routes(HERE / f"{name}.rou.xml", edge_ids, platoons, end_s, cars_per_hour, trucks_per_hour)

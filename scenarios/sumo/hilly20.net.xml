@@ -1,11 +1,11 @@
 <?xml version="1.0" encoding="UTF-8"?>
 
-<!-- generated on 2026-12-12T16:05:58.117631+00:00 by Eclipse SUMO netconvert 1.28.0
+<!-- generated on 2026-12-12T16:24:50.951802+00:00 by Eclipse SUMO netconvert 1.28.0
 <netconvertConfiguration xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance" xsi:noNamespaceSchemaLocation="http://sumo.dlr.de/xsd/netconvertConfiguration.xsd">
 
     <input>
-        <node-files value="/tmp/tmpeenqyyvh/hilly20.nod.xml"/>
-        <edge-files value="/tmp/tmpeenqyyvh/hilly20.edg.xml"/>
+        <node-files value="/tmp/tmph076uv5k/hilly20.nod.xml"/>
+        <edge-files value="/tmp/tmph076uv5k/hilly20.edg.xml"/>
     </input>
 
     <output>
@@ -15,6 +15,8 @@
     </output>
 
     <processing>
+        <geometry.max-grade value="100"/>
+        <geometry.max-grade.fix value="false"/>
         <offset.disable-normalization value="true"/>
     </processing>
 

@@ -74,11 +74,11 @@ impl Default for LaccConfig {
             plan_ds_m: 20.0,
             replan_s: 1.0,
             max_dip: 16.0 * KMH,
-            max_dip_braking: 6.0 * KMH,
+            max_dip_braking: 12.0 * KMH,
             peak_margin: 1.0 * KMH,
             boost: 3.0 * KMH,
             uphill_drop: 3.0 * KMH,
-            boost_lead_m: 400.0,
+            boost_lead_m: 800.0,
         }
     }
 }
@@ -153,18 +153,18 @@ impl LookAheadCruiseControl {
                 floor,
             },
         );
-        let rises = coast_now.rises_above_cc;
+        let cc = model.run(
+            truck.s,
+            truck.v,
+            Policy::Cruise {
+                v_ref: sp.v_cc,
+                until_m: f64::INFINITY,
+            },
+        );
+        let coast_pays = cc.brake_j > 0.0 && self.coast_pays(&coast_now);
         self.mode = match self.mode {
-            LaccMode::Coast if rises || truck.v > sp.v_cc => LaccMode::Coast,
+            LaccMode::Coast if coast_pays || truck.v > sp.v_cc => LaccMode::Coast,
             _ => {
-                let cc = model.run(
-                    truck.s,
-                    truck.v,
-                    Policy::Cruise {
-                        v_ref: sp.v_cc,
-                        until_m: f64::INFINITY,
-                    },
-                );
                 let coast_later = model.run(
                     truck.s,
                     truck.v,
@@ -174,9 +174,7 @@ impl LookAheadCruiseControl {
                     },
                 );
                 let last_moment = coast_later.peak > self.peak_target();
-                let coast_pays =
-                    coast_now.peak <= self.peak_target() || !coast_now.engine_before_peak;
-                if cc.brake_j > 0.0 && rises && last_moment && coast_pays {
+                if coast_pays && last_moment {
                     LaccMode::Coast
                 } else if self.boost_needed(&model, truck, &cc) {
                     LaccMode::Boost
@@ -185,6 +183,18 @@ impl LookAheadCruiseControl {
                 }
             }
         };
+    }
+
+    /// Whether coasting from here is worth it: the downhill lifts the speed above v_CC without
+    /// an uphill before it, and either coasting keeps the peak below the target with the whole
+    /// coast phase in view (no braking), or braking cannot be avoided but the coast needs no
+    /// engine and only a shallow dip (it shortens the braking).
+    fn coast_pays(&self, coast_now: &Outcome) -> bool {
+        let cfg = self.config;
+        let no_braking = coast_now.peak <= self.peak_target() && coast_now.coast_ended;
+        let less_braking = !coast_now.engine_before_peak
+            && coast_now.min_before_peak >= self.speeds.v_cc - cfg.max_dip_braking;
+        coast_now.rises_above_cc && !coast_now.climb_before_peak && (no_braking || less_braking)
     }
 
     /// Pre-acceleration rule: a large uphill drop of the CC future starts soon and boosting until
@@ -237,6 +247,8 @@ struct Outcome {
     min_v: f64,
     /// Lowest speed before the peak [m/s].
     min_before_peak: f64,
+    /// Whether the engine runs at full load and still loses speed (an uphill) before the peak.
+    climb_before_peak: bool,
     /// Whether the coast phase ended inside the preview (the downhill is fully seen).
     coast_ended: bool,
     /// Distance ahead where the engine first runs at full load and still loses speed [m].
@@ -268,9 +280,11 @@ impl Lookahead<'_> {
             min_v: v,
             min_before_peak: v,
             coast_ended: false,
+            climb_before_peak: false,
             drop_start_m: None,
         };
         let mut engine_since_peak = false;
+        let mut climb_since_peak = false;
         let mut coasting_done = false;
         let mut risen = false;
         for k in 0..self.steps {
@@ -305,9 +319,11 @@ impl Lookahead<'_> {
             let a_full = (full_force - resistance) / m;
             let advance = |a: f64| (v * v + 2.0 * a * self.ds).max(0.25).sqrt();
             let mut engine = false;
+            let mut climbing = false;
             let mut v_next = if v < v_ref - 1e-6 || (v <= v_ref + 1e-6 && a_coast < 0.0) {
                 engine = true;
                 if a_full < 0.0 {
+                    climbing = true;
                     out.drop_start_m.get_or_insert(x);
                 }
                 advance(a_full).min(v_ref.max(v))
@@ -325,10 +341,14 @@ impl Lookahead<'_> {
                 v_next = self.v_dhsc;
             }
             if matches!(policy, Policy::Coast { .. }) && !coasting_done {
-                engine_since_peak |= engine && x >= policy_after(policy);
+                let coasting = x >= policy_after(policy);
+                engine_since_peak |= engine && coasting;
+                climb_since_peak |= climbing && coasting;
                 if v_next > out.peak {
                     out.peak = v_next;
                     out.engine_before_peak |= engine_since_peak;
+                    out.climb_before_peak |= climb_since_peak;
+                    climb_since_peak = false;
                     out.min_before_peak = out.min_v;
                     engine_since_peak = false;
                     out.rises_above_cc |= v_next > self.v_cc;

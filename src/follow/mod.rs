@@ -5,7 +5,6 @@ pub mod acc;
 
 pub use acc::GapAcc;
 
-use crate::predict::Trajectory;
 use crate::road::Road;
 use crate::sensor::{GpsReading, RadarReading};
 use crate::vehicle::{Command, Truck};
@@ -24,12 +23,4 @@ pub trait FollowerController: Send {
     /// The command for the next `dt` seconds. `truck` is the controlled truck (its own gear,
     /// limits and parameters are known to it); the leader is only seen through `input.radar`.
     fn command(&mut self, input: &FollowerInput, truck: &Truck, road: &Road, dt: f64) -> Command;
-    /// The leader prediction used by the last command, if the controller predicts.
-    fn last_prediction(&self) -> Option<&Trajectory> {
-        None
-    }
-    /// Wall time of the last optimisation [ms], if the last command solved one.
-    fn last_solve_ms(&self) -> Option<f64> {
-        None
-    }
 }

@@ -224,7 +224,7 @@ pub struct Plan {
     /// Time of the solve [s].
     pub t0: f64,
     pub qp: QpPlan,
-    /// The leader prediction the plan was made for, on the plan's grid (absolute times).
+    /// The leader prediction the plan was made for, 1 s samples in absolute time.
     pub leader: Trajectory,
 }
 
@@ -464,10 +464,13 @@ impl MpcFollower {
         let present = input.radar.target_present;
         let len = self.config.leader_length_m;
         let t = input.t;
-        let tau = self.qp.grid().tau.clone();
-        let mut leader_rear_s = Vec::with_capacity(tau.len());
-        let mut leader_v = Vec::with_capacity(tau.len());
-        let mut leader_safe_s = Vec::with_capacity(tau.len());
+        // Profiles on a 1 s grid over the horizon; the QP interpolates them onto its own grid.
+        let sample_dt = 1.0;
+        let points = (self.config.horizon_s / sample_dt).ceil() as usize + 1;
+        let tau: Vec<f64> = (0..points).map(|k| k as f64 * sample_dt).collect();
+        let mut leader_rear_s = Vec::with_capacity(points);
+        let mut leader_v = Vec::with_capacity(points);
+        let mut leader_safe_s = Vec::with_capacity(points);
         // Anchor the prediction on the measured position now (the predictor may lag a sample).
         let (s_now, _) = sample_trajectory(&traj, t);
         let offset = if present {
@@ -493,17 +496,17 @@ impl MpcFollower {
             v: leader_v.clone(),
         };
         let v0 = input.gps.speed_mps.max(0.0);
-        let nominal_v = match &self.plan {
+        let mut nominal_v: Vec<f64> = match &self.plan {
             Some(p) => tau.iter().map(|&tk| p.speed_at(t + tk)).collect(),
-            None => vec![v0; tau.len()],
+            None => vec![v0; points],
         };
-        let mut nominal_v: Vec<f64> = nominal_v;
         nominal_v[0] = v0;
         Some(QpInstance {
             v0,
             s0: input.gps.position_m,
             gear: truck.gear.min(truck.params.n_gears().saturating_sub(1)),
             u_prev_n: self.u_prev_n,
+            sample_dt_s: sample_dt,
             leader_rear_s,
             leader_v,
             leader_safe_s,

@@ -143,7 +143,9 @@ impl Grid {
     }
 }
 
-/// One QP instance in SI units: the state now, the leader over the grid, the nominal profile.
+/// One QP instance in SI units: the state now, the leader over the horizon, the nominal profile.
+/// Profiles are sampled every `sample_dt_s` from now (element 0 is now), independently of the
+/// QP's grid, so the same recorded instance can be solved on any grid.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct QpInstance {
     /// Follower speed [m/s] and position [m] now.
@@ -153,15 +155,45 @@ pub struct QpInstance {
     pub gear: usize,
     /// Net longitudinal force applied over the last step [N] (for the smoothness term).
     pub u_prev_n: f64,
-    /// Leader rear position (front position minus its length) at the grid nodes [m], N + 1 values.
+    /// Sample step of the profiles below [s].
+    pub sample_dt_s: f64,
+    /// Leader rear position (front position minus its length) [m].
     pub leader_rear_s: Vec<f64>,
-    /// Leader speed at the grid nodes [m/s], N + 1 values.
+    /// Leader speed [m/s].
     pub leader_v: Vec<f64>,
     /// Bound used by the minimum-gap constraint (the leader rear, or a worst case below it while
-    /// the radar is blind) at the nodes [m], N + 1 values.
+    /// the radar is blind) [m].
     pub leader_safe_s: Vec<f64>,
-    /// Nominal follower speed at the nodes [m/s], N + 1 values (linearisation point).
+    /// Nominal follower speed (linearisation point) [m/s].
     pub nominal_v: Vec<f64>,
+}
+
+impl QpInstance {
+    /// Linear interpolation of a profile at time `tau` from now (held past the end).
+    fn at(&self, profile: &[f64], tau: f64) -> f64 {
+        let x = (tau / self.sample_dt_s).max(0.0);
+        let i = x.floor() as usize;
+        match (profile.get(i), profile.get(i + 1)) {
+            (Some(&a), Some(&b)) => a + (x - i as f64) * (b - a),
+            (Some(&a), None) => a,
+            _ => profile.last().copied().unwrap_or(f64::NAN),
+        }
+    }
+
+    /// Leader rear positions past the end of the profile continue at the last speed.
+    fn leader_at(&self, profile: &[f64], tau: f64) -> f64 {
+        let end = (profile.len().saturating_sub(1)) as f64 * self.sample_dt_s;
+        let v_end = self.leader_v.last().copied().unwrap_or(0.0).max(0.0);
+        self.at(profile, tau) + v_end * (tau - end).max(0.0)
+    }
+}
+
+/// An instance sampled on the QP's grid nodes.
+struct OnGrid {
+    leader_rear_s: Vec<f64>,
+    leader_v: Vec<f64>,
+    leader_safe_s: Vec<f64>,
+    nominal_v: Vec<f64>,
 }
 
 /// The problem's fixed parameters.
@@ -382,7 +414,6 @@ impl MpcQp {
     }
 
     fn check(&self, inst: &QpInstance) -> bool {
-        let n1 = self.grid.steps() + 1;
         let vecs = [
             &inst.leader_rear_s,
             &inst.leader_v,
@@ -390,18 +421,30 @@ impl MpcQp {
             &inst.nominal_v,
         ];
         vecs.iter()
-            .all(|v| v.len() == n1 && v.iter().all(|x| x.is_finite()))
+            .all(|v| !v.is_empty() && v.iter().all(|x| x.is_finite()))
             && [inst.v0, inst.s0, inst.u_prev_n].iter().all(|x| x.is_finite())
+            && inst.sample_dt_s.is_finite()
+            && inst.sample_dt_s > 0.0
             && inst.gear < self.params.n_gears()
     }
 
-    fn stages(&self, inst: &QpInstance, road: &Road) -> Vec<Stage> {
+    fn on_grid(&self, inst: &QpInstance) -> OnGrid {
+        let tau = &self.grid.tau;
+        OnGrid {
+            leader_rear_s: tau.iter().map(|&t| inst.leader_at(&inst.leader_rear_s, t)).collect(),
+            leader_v: tau.iter().map(|&t| inst.at(&inst.leader_v, t)).collect(),
+            leader_safe_s: tau.iter().map(|&t| inst.leader_at(&inst.leader_safe_s, t)).collect(),
+            nominal_v: tau.iter().map(|&t| inst.at(&inst.nominal_v, t)).collect(),
+        }
+    }
+
+    fn stages(&self, inst: &QpInstance, og: &OnGrid, road: &Road) -> Vec<Stage> {
         let p = &self.params;
         let g = &self.grid;
         let mut s = inst.s0;
         let mut out = Vec::with_capacity(g.steps());
         for k in 0..g.steps() {
-            let (v_a, v_b) = (inst.nominal_v[k].max(0.0), inst.nominal_v[k + 1].max(0.0));
+            let (v_a, v_b) = (og.nominal_v[k].max(0.0), og.nominal_v[k + 1].max(0.0));
             let vbar = 0.5 * (v_a + v_b);
             let s_next = s + g.h[k] * vbar;
             let grade = road.mean_grade(s, s_next);
@@ -431,11 +474,11 @@ impl MpcQp {
         out
     }
 
-    fn assemble(&self, inst: &QpInstance, road: &Road) -> Assembled {
+    fn assemble(&self, inst: &QpInstance, og: &OnGrid, road: &Road) -> Assembled {
         let g = &self.grid;
         let n = g.steps();
         let w = &self.settings.weights;
-        let st = self.stages(inst, road);
+        let st = self.stages(inst, og, road);
         let nx = NV * n;
         let mut p = Triplets::default();
         let mut a = Triplets::default();
@@ -488,7 +531,7 @@ impl MpcQp {
             // Minimum gap: p - e <= safe - s0 - d_min.
             a.push(r + 7, x(k, P), 1.0);
             a.push(r + 7, x(k, E), -1.0);
-            b[r + 7] = inst.leader_safe_s[k + 1] - inst.s0 - d_min;
+            b[r + 7] = og.leader_safe_s[k + 1] - inst.s0 - d_min;
             a.push(r + 8, x(k, V), -1.0);
             b[r + 8] = 0.0;
             a.push(r + 9, x(k, V), 1.0);
@@ -501,7 +544,7 @@ impl MpcQp {
             p.push_sym(x(k, FN), x(k, FN), 2.0 * w.regularisation * h);
             p.push_sym(x(k, BR), x(k, BR), 2.0 * w.brake_quad * h);
             // Gap: (p - c)^2 with c = leader_rear - s0 - d_des.
-            let c = inst.leader_rear_s[k + 1] - inst.s0 - d_des;
+            let c = og.leader_rear_s[k + 1] - inst.s0 - d_des;
             let mut wg = w.gap * h;
             let mut wv = 0.0;
             if k + 1 == n {
@@ -511,7 +554,7 @@ impl MpcQp {
             p.push_sym(x(k, P), x(k, P), 2.0 * wg);
             q[x(k, P)] += -2.0 * wg * c;
             p.push_sym(x(k, V), x(k, V), 2.0 * wv);
-            q[x(k, V)] += -2.0 * wv * inst.leader_v[k + 1];
+            q[x(k, V)] += -2.0 * wv * og.leader_v[k + 1];
             q[x(k, E)] += w.slack_lin * h;
             p.push_sym(x(k, E), x(k, E), 2.0 * w.slack_quad * h);
             // Smoothness of the net force u = Fp - Fn - B.
@@ -556,7 +599,8 @@ impl MpcQp {
         if !self.check(inst) {
             return fail(QpStatus::BadInput, start);
         }
-        let asm = self.assemble(inst, road);
+        let og = self.on_grid(inst);
+        let asm = self.assemble(inst, &og, road);
         if !(asm.q.iter().chain(&asm.b).all(|x| x.is_finite())
             && asm.a.v.iter().chain(&asm.p.v).all(|x| x.is_finite()))
         {
@@ -571,7 +615,7 @@ impl MpcQp {
             }
         };
         let solve_ms = start.elapsed().as_secs_f64() * 1e3;
-        let plan = status.usable().then(|| self.plan(inst, &x));
+        let plan = status.usable().then(|| self.plan(inst, &og, &x));
         QpResult {
             status,
             solve_ms,
@@ -620,7 +664,7 @@ impl MpcQp {
         )
     }
 
-    fn plan(&self, inst: &QpInstance, x: &[f64]) -> QpPlan {
+    fn plan(&self, inst: &QpInstance, og: &OnGrid, x: &[f64]) -> QpPlan {
         let n = self.grid.steps();
         let mut plan = QpPlan {
             tau: self.grid.tau.clone(),
@@ -634,7 +678,7 @@ impl MpcQp {
         };
         plan.v.push(inst.v0);
         plan.p.push(0.0);
-        plan.gap.push(inst.leader_rear_s[0] - inst.s0);
+        plan.gap.push(og.leader_rear_s[0] - inst.s0);
         for k in 0..n {
             let at = |slot: usize| x.get(NV * k + slot).copied().unwrap_or(0.0);
             plan.traction_n.push(at(FP).max(0.0) * 1000.0);
@@ -642,8 +686,7 @@ impl MpcQp {
             plan.brake_n.push(at(BR).max(0.0) * 1000.0);
             plan.v.push(at(V));
             plan.p.push(at(P));
-            plan.gap
-                .push(inst.leader_rear_s[k + 1] - inst.s0 - at(P));
+            plan.gap.push(og.leader_rear_s[k + 1] - inst.s0 - at(P));
             plan.max_slack_m = plan.max_slack_m.max(at(E));
         }
         plan

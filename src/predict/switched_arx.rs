@@ -54,6 +54,10 @@ pub struct SwitchedArxConfig {
     pub smooth_half: usize,
     pub input: InputTransform,
     pub dhsc_state: bool,
+    /// Set speed as the mode of the level-road speeds and sigma_CC from their median absolute
+    /// deviation about it, instead of the plain mean/std: level road right after a hill (speed
+    /// still recovering or coasting down from v_DHSC) biases the mean and inflates the std.
+    pub robust_set_speed: bool,
 }
 
 impl Default for SwitchedArxConfig {
@@ -70,6 +74,7 @@ impl Default for SwitchedArxConfig {
             smooth_half: 2,
             input: InputTransform::Excess,
             dhsc_state: true,
+            robust_set_speed: true,
         }
     }
 }
@@ -80,6 +85,7 @@ impl SwitchedArxConfig {
         SwitchedArxConfig {
             input: InputTransform::Thesis,
             dhsc_state: false,
+            robust_set_speed: false,
             ..Default::default()
         }
     }
@@ -159,7 +165,7 @@ impl SwitchedArx {
         let alpha: Vec<f64> = samples.iter().map(|x| self.road.angle(x.s)).collect();
         let v: Vec<f64> = samples.iter().map(|x| x.v).collect();
         // 5.2.1: set speed from level-road samples.
-        let level: Vec<f64> = v
+        let mut level: Vec<f64> = v
             .iter()
             .zip(&alpha)
             .filter(|(_, &a)| a > c.alpha_down && a < c.alpha_up)
@@ -168,9 +174,19 @@ impl SwitchedArx {
         if level.len() < c.min_level_samples {
             return;
         }
-        let n = level.len() as f64;
-        let v_cc = level.iter().sum::<f64>() / n;
-        let sigma_cc = (level.iter().map(|x| (x - v_cc).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+        let (v_cc, sigma_cc) = if c.robust_set_speed {
+            let mode = smoothed_mode(&level, 0.02, 0.1);
+            for x in level.iter_mut() {
+                *x = (*x - mode).abs();
+            }
+            level.sort_by(f64::total_cmp);
+            (mode, 1.4826 * level[level.len() / 2])
+        } else {
+            let n = level.len() as f64;
+            let mean = level.iter().sum::<f64>() / n;
+            let var = level.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+            (mean, var.sqrt())
+        };
         // 5.2.3: threshold angles at the crossings of v_CC +/- k sigma, on a lightly smoothed speed
         // so that radar noise does not produce crossings; re-armed once back at v_CC.
         let vs = moving_average(&v, c.smooth_half);
@@ -228,6 +244,40 @@ impl SwitchedArx {
             up: keep(up, old.as_ref().and_then(|m| m.up.clone())),
         });
     }
+}
+
+/// Mode of a sample: histogram with bins of `bin` [m/s] smoothed by a Gaussian kernel of std
+/// `bandwidth`, argmax refined to the bin centre.
+pub fn smoothed_mode(x: &[f64], bin: f64, bandwidth: f64) -> f64 {
+    let (lo, hi) = x
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+    if !(hi > lo) {
+        return lo;
+    }
+    let n = ((hi - lo) / bin).ceil() as usize + 1;
+    let mut counts = vec![0.0; n];
+    for &v in x {
+        counts[((v - lo) / bin) as usize] += 1.0;
+    }
+    let half = (3.0 * bandwidth / bin).ceil() as isize;
+    let kernel: Vec<f64> = (-half..=half)
+        .map(|k| (-0.5 * (k as f64 * bin / bandwidth).powi(2)).exp())
+        .collect();
+    let mut best = (f64::NEG_INFINITY, 0usize);
+    for i in 0..n {
+        let mut d = 0.0;
+        for (j, w) in kernel.iter().enumerate() {
+            let k = i as isize + j as isize - half;
+            if k >= 0 && (k as usize) < n {
+                d += w * counts[k as usize];
+            }
+        }
+        if d > best.0 {
+            best = (d, i);
+        }
+    }
+    lo + (best.1 as f64 + 0.5) * bin
 }
 
 impl Predictor for SwitchedArx {

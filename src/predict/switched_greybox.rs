@@ -94,6 +94,9 @@ struct SegmentFit {
     /// Speed range covered (for the constant-power term's identifiability).
     v_min: f64,
     v_max: f64,
+    /// Time span [s] (for diagnostics).
+    t0: f64,
+    t1: f64,
 }
 
 impl SegmentFit {
@@ -132,7 +135,25 @@ impl SegmentFit {
             n: samples.len(),
             v_min,
             v_max,
+            t0: samples[0].t,
+            t1: samples[samples.len() - 1].t,
         })
+    }
+}
+
+impl SegmentFit {
+    /// Whether the segment alone gives a gravity coefficient a truck can have: the road angle
+    /// enters as `-g * m / m_tot` with rotating inertia adding at most a few tens of percent to
+    /// the mass. Segments too short to pin the coefficient down are kept.
+    fn plausible(&self, noise_std: f64) -> bool {
+        let m = Matrix2::new(self.sxx[(0, 0)], self.sxx[(0, 1)], self.sxx[(1, 0)], self.sxx[(1, 1)]);
+        let Some(inv) = m.try_inverse() else {
+            return true;
+        };
+        let c1 = (inv * Vector2::new(self.sxy[0], self.sxy[1]))[0];
+        let c1_std = noise_std * inv[(0, 0)].max(0.0).sqrt();
+        const G: f64 = 9.81;
+        c1_std > 0.25 * G || (-1.5 * G..=-0.5 * G).contains(&c1)
     }
 }
 
@@ -297,6 +318,12 @@ impl SwitchedGreybox {
         self.lacc_votes
     }
 
+    /// Time spans of the kept coast and drive segments (diagnostics).
+    pub fn segment_spans(&self) -> (Vec<(f64, f64)>, Vec<(f64, f64)>) {
+        let span = |q: &VecDeque<SegmentFit>| q.iter().map(|f| (f.t0, f.t1)).collect();
+        (span(&self.coast_segments), span(&self.drive_segments))
+    }
+
     /// Learned (coast, drive, downhill profile) segments currently kept.
     pub fn segment_counts(&self) -> (usize, usize, usize) {
         (self.coast_segments.len(), self.drive_segments.len(), self.events.len())
@@ -425,6 +452,7 @@ impl SwitchedGreybox {
         }
         // A profile is settled once the speed has been back in the band for a while.
         let settle = 15;
+        let first_new = raw.partition_point(|q| q.t < self.committed_until);
         let mut last_committed_idx = None;
         let mut i = 0;
         while i < runs.len() {
@@ -435,15 +463,18 @@ impl SwitchedGreybox {
             }
             // A dip followed by a rise within a short gap is one LACC profile.
             let next = runs.get(i + 1).copied();
+            let dip_idx = (a..=b)
+                .min_by(|&x, &y| vs[x].total_cmp(&vs[y]))
+                .unwrap_or(a);
+            // An LACC dip lies where the downhill begins to pull (negative angle), an uphill dip
+            // on the climb.
             let joined = sign < 0
+                && raw[dip_idx].alpha < 0.0
                 && next.is_some_and(|(s2, a2, _)| s2 > 0 && raw[a2].t - raw[b].t <= 20.0);
             let end = if joined { next.unwrap().2 } else { b };
             if end + settle >= n || a == 0 {
                 break; // not settled yet, or started before the history
             }
-            let dip_idx = (a..=b)
-                .min_by(|&x, &y| vs[x].total_cmp(&vs[y]))
-                .unwrap_or(a);
             if sign > 0 || joined {
                 let (ra, rb) = if joined {
                     (next.unwrap().1, next.unwrap().2)
@@ -459,7 +490,7 @@ impl SwitchedGreybox {
                 } else {
                     // Back to where the speed left the band.
                     let mut k = a;
-                    while k > 0 && vs[k - 1] > v_cc + 0.5 * band {
+                    while k > first_new && vs[k - 1] > v_cc + 0.5 * band {
                         k -= 1;
                     }
                     k
@@ -467,9 +498,14 @@ impl SwitchedGreybox {
                 let dhsc_idx = (fit_start..=peak_idx)
                     .find(|&k| vs[k] > v_dhsc - band)
                     .unwrap_or(peak_idx);
-                if let Some(f) = SegmentFit::from_samples(&raw[fit_start..=dhsc_idx]) {
-                    push_capped(&mut self.coast_segments, f, self.config.max_segments);
+                let fit = SegmentFit::from_samples(&raw[fit_start..=dhsc_idx]);
+                if !fit.is_some_and(|f| f.plausible(self.noise_std)) {
+                    // Not coasting after all (e.g. an engine-driven speed-up before a climb).
+                    last_committed_idx = Some(end);
+                    i += if joined { 2 } else { 1 };
+                    continue;
                 }
+                push_capped(&mut self.coast_segments, fit.unwrap(), self.config.max_segments);
                 // The profile, for the start rule.
                 let (dip, lead_s) = if joined {
                     let mut k = a;
@@ -498,7 +534,9 @@ impl SwitchedGreybox {
             } else if raw[dip_idx].alpha > 0.0 {
                 // An uphill dip: full load from where the speed left v_CC until it is back.
                 if let Some(f) = SegmentFit::from_samples(&raw[a..=b]) {
-                    push_capped(&mut self.drive_segments, f, self.config.max_segments);
+                    if f.plausible(self.noise_std) {
+                        push_capped(&mut self.drive_segments, f, self.config.max_segments);
+                    }
                 }
             }
             last_committed_idx = Some(end);

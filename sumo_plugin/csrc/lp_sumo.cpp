@@ -117,6 +117,10 @@ int lp_simulation_distance_road(const char* edge1, double pos1, const char* edge
                    [&] { *out = api::Simulation::getDistanceRoad(edge1, pos1, edge2, pos2, true); });
 }
 
+int lp_vehicletype_ids(const char** out, size_t* count) {
+    return guarded("VehicleType.getIDList", [&] { put_list(api::VehicleType::getIDList(), out, count); });
+}
+
 int lp_vehicle_ids(const char** out, size_t* count) {
     return guarded("Vehicle.getIDList", [&] { put_list(api::Vehicle::getIDList(), out, count); });
 }

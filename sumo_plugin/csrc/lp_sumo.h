@@ -35,6 +35,7 @@ int lp_simulation_arrived(const char** out, size_t* count);
 int lp_simulation_colliding(const char** out, size_t* count);
 int lp_simulation_distance_road(const char* edge1, double pos1, const char* edge2, double pos2, double* out);
 
+int lp_vehicletype_ids(const char** out, size_t* count);
 int lp_vehicle_ids(const char** out, size_t* count);
 int lp_vehicle_type(const char* veh, const char** out);
 int lp_vehicle_speed(const char* veh, double* out);

@@ -1,10 +1,16 @@
 //! SUMO plugin (issue 6): trucks in SUMO highway scenarios driven by leadpredict's truck model and
 //! controllers, in-process through libsumo (or over TraCI with the `traci` feature).
+//!
+//! - [`sumo`]: safe wrapper over the C shim (csrc/) around libsumo;
+//! - [`route`]: route position and the slope map from the network's 3D lane shapes;
+//! - [`config`]: the scenario file (which vTypes are controlled and how);
+//! - [`plugin`]: the co-simulation loop and its per-truck results.
 
 mod ffi;
+pub mod config;
+pub mod plugin;
+pub mod route;
 pub mod sumo;
 
-pub use sumo::{Leader, Sumo, SumoError};
-pub mod route;
-
 pub use route::RouteGeometry;
+pub use sumo::{Leader, Sumo, SumoError};

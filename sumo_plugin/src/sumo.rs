@@ -195,6 +195,9 @@ impl Sumo {
         /// Vehicles involved in a collision in the last step.
         colliding, lp_simulation_colliding);
     list_getter!(
+        /// All vehicle type ids.
+        vehicle_type_ids, lp_vehicletype_ids);
+    list_getter!(
         /// All vehicles in the network.
         vehicle_ids, lp_vehicle_ids);
 

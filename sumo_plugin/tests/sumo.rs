@@ -61,36 +61,43 @@ fn slope_and_elevation_match_profile() {
         });
         let [x, _, z] = sumo.position3d(veh).unwrap();
         let slope = sumo.slope_deg(veh).unwrap();
-        let s_profile = meta.start + x;
-        let x0 = (x / meta.shape_step).floor() * meta.shape_step;
-        let frac = x - x0;
-        // Near a shape point the segment under the bumper is ambiguous.
-        if !(0.5..meta.shape_step - 0.5).contains(&frac) {
+        // The network's height: the profile sampled at the shape points, linear in between.
+        let shape_z = |x: f64| {
+            let x0 = (x / meta.shape_step).floor() * meta.shape_step;
+            let (z0, z1) = (
+                meta.profile.elevation(meta.start + x0),
+                meta.profile.elevation(meta.start + x0 + meta.shape_step),
+            );
+            z0 + (z1 - z0) * (x - x0) / meta.shape_step
+        };
+        let length = sumo.length(veh).unwrap();
+        if x < length {
             continue;
         }
-        let a = meta.start + x0;
-        let expected = meta.profile.mean_grade(a, a + meta.shape_step).atan().to_degrees();
+        // SUMO 1.28 reports the slope between the back and the front bumper.
+        let expected = ((shape_z(x) - shape_z(x - length)) / length).atan().to_degrees();
         worst_slope = worst_slope.max((slope - expected).abs());
-        worst_z = worst_z.max((z - meta.profile.elevation(s_profile)).abs());
+        worst_z = worst_z.max((z - meta.profile.elevation(meta.start + x)).abs());
         // The plugin's own slope map (from the lane shapes) agrees with SUMO at its route position.
         let s_route = geom.position(
             sumo.route_index(veh).unwrap() as usize,
             &sumo.road_id(veh).unwrap(),
             sumo.lane_position(veh).unwrap(),
         );
-        worst_map = worst_map.max((geom.road().angle(s_route).to_degrees() - slope).abs());
+        let map_slope = geom.road().mean_grade(s_route - length, s_route).atan().to_degrees();
+        worst_map = worst_map.max((map_slope - slope).abs());
         slopes.push(slope);
         samples += 1;
     }
     sumo.close().unwrap();
     assert!(samples > 5000, "truck sampled only {samples} times");
-    // Coordinates are written with 1 mm resolution: over a 50 m segment that is 2e-5 rad = 0.0011 deg;
-    // a linearly interpolated height between 50 m points differs from the 10 m-bin profile by at most
-    // (max grade change) x (segment) / 4 ~ 0.06 x 50 / 4 = 0.75 m.
-    assert!(worst_slope < 0.003, "getSlope differs from the profile by {worst_slope} deg");
+    // Heights are written with 1 mm resolution and the back bumper is placed 16.5 m behind in x
+    // rather than along the slope (4 cm at 7 %): together well under 0.02 deg.
+    assert!(worst_slope < 0.02, "getSlope differs from the profile by {worst_slope} deg");
+    // Linear interpolation between 50 m points differs from the 10 m-bin profile by at most
+    // (grade change) x (segment) / 4 ~ 0.06 x 50 / 4 = 0.75 m.
     assert!(worst_z < 0.75, "height differs from the profile by {worst_z} m");
-    // The route map maps position with the 3D lane length; a shape point boundary may shift by < 0.5 m.
-    assert!(worst_map < 0.003, "route slope map differs from getSlope by {worst_map} deg");
+    assert!(worst_map < 0.02, "route slope map differs from getSlope by {worst_map} deg");
     let (lo, hi) = slopes.iter().fold((f64::MAX, f64::MIN), |(l, h), &s| (l.min(s), h.max(s)));
     // The hilly slice has grades of several percent both ways.
     assert!(lo < -2.0 && hi > 2.0, "slopes only span {lo}..{hi} deg");

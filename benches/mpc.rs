@@ -1,0 +1,136 @@
+//! One MPC step (QP update + solve) at a 150 s horizon on instances recorded in a closed loop:
+//! the plain full-resolution formulation (150 steps of 1 s) against the structure-exploiting
+//! one (`MpcConfig::default()`: fine steps first, coarse later), side by side, plus the
+//! closed-loop fuel of both on the same leader.
+//!
+//! Run: `cargo bench --bench mpc`.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use leadpredict::control::{CruiseControl, SetSpeeds};
+use leadpredict::mpc::{MpcConfig, MpcFollower, MpcQp, QpInstance, QpSettings};
+use leadpredict::predict::PerfectInformation;
+use leadpredict::road::{Road, RoadBuilder};
+use leadpredict::sensor::SensorConfig;
+use leadpredict::sim::{run_follower, run_leader, Clock, FollowerRun, FollowerStart, LeaderRun};
+use leadpredict::vehicle::presets;
+
+fn road() -> Road {
+    RoadBuilder::new("hills", 10.0)
+        .flat(1000.0)
+        .hills(5, 1200.0, 0.03, 800.0)
+        .hills(3, 1500.0, -0.025, 800.0)
+        .flat(2000.0)
+        .build()
+}
+
+fn closed_loop(road: &Arc<Road>, leader: &LeaderRun, cfg: MpcConfig, clock: &Clock) -> (FollowerRun, MpcFollower) {
+    let params = presets::vecto40t();
+    let predictor = Box::new(PerfectInformation::new(Arc::new(leader.truth())));
+    let mut mpc = MpcFollower::new(cfg, predictor, Arc::clone(road), &params);
+    mpc.record_instances(true);
+    let start = FollowerStart {
+        params,
+        gap_m: 24.0,
+        v0: 80.0 / 3.6,
+        control_dt: 0.1,
+    };
+    let run = run_follower(road, leader, &start, &mut mpc, &SensorConfig::default(), 7, clock);
+    (run, mpc)
+}
+
+fn qp_for(cfg: &MpcConfig) -> MpcQp {
+    MpcQp::new(
+        cfg.grid(),
+        QpSettings {
+            desired_gap_m: cfg.desired_gap_m,
+            min_gap_m: cfg.safe_gap_m(),
+            v_max_mps: cfg.v_max_mps,
+            weights: cfg.weights.clone(),
+            max_iter: cfg.max_iter,
+            tolerance: cfg.tolerance,
+        },
+        presets::vecto40t(),
+    )
+}
+
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    let i = ((sorted.len() as f64 - 1.0) * p).round() as usize;
+    sorted[i.min(sorted.len() - 1)]
+}
+
+fn bench(c: &mut Criterion) {
+    let road = Arc::new(road());
+    let clock = Clock {
+        dt: 0.1,
+        duration_s: 1200.0,
+        distance_m: road.length() - 500.0,
+    };
+    let mut cc = CruiseControl::new(SetSpeeds::default());
+    let leader = run_leader(&road, presets::vecto40t(), &mut cc, 24.0, 80.0 / 3.6, &clock, |_| {});
+    let variants = [
+        ("plain_full_resolution", MpcConfig::full_resolution()),
+        ("fast_default", MpcConfig::default()),
+    ];
+    // Closed loop with each variant; the plain run's instances are the benchmark's inputs.
+    let mut fuel = Vec::new();
+    let mut instances: Vec<QpInstance> = Vec::new();
+    for (name, cfg) in &variants {
+        let (run, mut mpc) = closed_loop(&road, &leader, cfg.clone(), &clock);
+        let per_km = run.totals.totals.fuel_kg / (run.totals.totals.distance_m / 1000.0);
+        fuel.push((name, per_km, run.totals.min_gap_m));
+        if instances.is_empty() {
+            instances = mpc.take_instances();
+        }
+    }
+    let base = fuel[0].1;
+    for (name, per_km, min_gap) in &fuel {
+        eprintln!(
+            "closed loop {name:>22}: fuel {:.5} kg/km ({:+.3} % vs plain), min gap {:.2} m",
+            per_km,
+            100.0 * (per_km - base) / base,
+            min_gap
+        );
+    }
+    eprintln!("{} recorded instances", instances.len());
+    for (name, cfg) in &variants {
+        let mut qp = qp_for(cfg);
+        let mut ms: Vec<f64> = instances
+            .iter()
+            .map(|inst| {
+                let t = Instant::now();
+                let r = qp.solve(inst, &road);
+                assert!(r.status.usable(), "{name}: {:?}", r.status);
+                t.elapsed().as_secs_f64() * 1e3
+            })
+            .collect();
+        ms.sort_by(f64::total_cmp);
+        eprintln!(
+            "one step {name:>22}: {} variables, median {:.3} ms, p99 {:.3} ms",
+            qp.n_variables(),
+            percentile(&ms, 0.5),
+            percentile(&ms, 0.99)
+        );
+    }
+    let mut group = c.benchmark_group("mpc_step_n150");
+    for (name, cfg) in &variants {
+        let mut qp = qp_for(cfg);
+        let mut k = 0;
+        group.bench_function(*name, |b| {
+            b.iter(|| {
+                k = (k + 1) % instances.len();
+                qp.solve(&instances[k], &road).status
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(20);
+    targets = bench
+}
+criterion_main!(benches);

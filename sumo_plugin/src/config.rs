@@ -1,0 +1,345 @@
+//! Scenario configuration (TOML): which SUMO vehicle types leadpredict drives and how.
+//!
+//! ```toml
+//! sumocfg = "hilly20.sumocfg"      # relative to this file
+//! truck = "vecto40t"               # leadpredict::vehicle::presets name
+//! [types.truck_lead_cc]
+//! controller = "cc"                # cc | lacc (target trucks), acc | mpc (followers)
+//! v_cc_kmh = 80
+//! ```
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use leadpredict::control::SetSpeeds;
+use leadpredict::sensor::SensorConfig;
+use leadpredict::vehicle::presets;
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+pub enum ConfigError {
+    #[error("{file}: cannot read: {source}")]
+    Io {
+        file: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{file}: {message}")]
+    Invalid { file: PathBuf, message: String },
+}
+
+fn default_truck() -> String {
+    "vecto40t".into()
+}
+fn default_radar_range() -> f64 {
+    250.0
+}
+fn default_control_period() -> f64 {
+    0.1
+}
+fn default_v_cc() -> f64 {
+    80.0
+}
+fn default_v_dhsc() -> f64 {
+    84.0
+}
+fn default_time_gap() -> f64 {
+    2.0
+}
+fn default_standstill() -> f64 {
+    5.0
+}
+fn default_acc_time_gap() -> f64 {
+    1.8
+}
+
+/// How a follower predicts the truck ahead (used by the MPC follower).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PredictorKind {
+    /// The constant-speed baseline.
+    Constant,
+    /// The learning predictor of leadpredict::predict (when available).
+    Learning,
+}
+
+/// The controller of one vehicle type.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "controller", rename_all = "lowercase", deny_unknown_fields)]
+pub enum TypeControl {
+    /// Cruise control with downhill speed control; an ACC gap law takes over behind slower traffic.
+    Cc {
+        #[serde(default = "default_v_cc")]
+        v_cc_kmh: f64,
+        #[serde(default = "default_v_dhsc")]
+        v_dhsc_kmh: f64,
+        /// Time gap of the ACC that keeps the truck behind slower vehicles [s].
+        #[serde(default = "default_acc_time_gap")]
+        acc_time_gap_s: f64,
+    },
+    /// Look-ahead cruise control (same fields as `cc`).
+    Lacc {
+        #[serde(default = "default_v_cc")]
+        v_cc_kmh: f64,
+        #[serde(default = "default_v_dhsc")]
+        v_dhsc_kmh: f64,
+        #[serde(default = "default_acc_time_gap")]
+        acc_time_gap_s: f64,
+    },
+    /// The gap-law ACC follower (leadpredict::follow::GapAcc) with a time-gap spacing policy.
+    Acc {
+        #[serde(default = "default_time_gap")]
+        time_gap_s: f64,
+        #[serde(default = "default_standstill")]
+        standstill_gap_m: f64,
+        #[serde(default = "default_v_cc")]
+        free_speed_kmh: f64,
+    },
+    /// The predictor + MPC follower (leadpredict::mpc); `mpc` holds its settings.
+    Mpc {
+        predictor: PredictorKind,
+        #[serde(default = "default_v_cc")]
+        free_speed_kmh: f64,
+        #[serde(default)]
+        mpc: toml::Table,
+    },
+}
+
+impl TypeControl {
+    pub fn name(&self) -> &'static str {
+        match self {
+            TypeControl::Cc { .. } => "cc",
+            TypeControl::Lacc { .. } => "lacc",
+            TypeControl::Acc { .. } => "acc",
+            TypeControl::Mpc { .. } => "mpc",
+        }
+    }
+
+    pub fn is_follower(&self) -> bool {
+        matches!(self, TypeControl::Acc { .. } | TypeControl::Mpc { .. })
+    }
+
+    pub fn set_speeds(&self) -> Option<SetSpeeds> {
+        match *self {
+            TypeControl::Cc {
+                v_cc_kmh,
+                v_dhsc_kmh,
+                ..
+            }
+            | TypeControl::Lacc {
+                v_cc_kmh,
+                v_dhsc_kmh,
+                ..
+            } => Some(SetSpeeds {
+                v_cc: v_cc_kmh / 3.6,
+                v_dhsc: v_dhsc_kmh / 3.6,
+            }),
+            _ => None,
+        }
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        let positive = |name: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(format!("{name} = {v} must be finite and > 0"))
+            }
+        };
+        match *self {
+            TypeControl::Cc {
+                v_cc_kmh,
+                v_dhsc_kmh,
+                acc_time_gap_s,
+            }
+            | TypeControl::Lacc {
+                v_cc_kmh,
+                v_dhsc_kmh,
+                acc_time_gap_s,
+            } => {
+                positive("v_cc_kmh", v_cc_kmh)?;
+                positive("acc_time_gap_s", acc_time_gap_s)?;
+                if v_dhsc_kmh < v_cc_kmh {
+                    return Err(format!(
+                        "v_dhsc_kmh = {v_dhsc_kmh} must not be below v_cc_kmh = {v_cc_kmh}"
+                    ));
+                }
+                Ok(())
+            }
+            TypeControl::Acc {
+                time_gap_s,
+                standstill_gap_m,
+                free_speed_kmh,
+            } => {
+                positive("time_gap_s", time_gap_s)?;
+                positive("standstill_gap_m", standstill_gap_m)?;
+                positive("free_speed_kmh", free_speed_kmh)
+            }
+            TypeControl::Mpc { free_speed_kmh, .. } => positive("free_speed_kmh", free_speed_kmh),
+        }
+    }
+}
+
+/// A scenario file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// The SUMO configuration, relative to the scenario file.
+    pub sumocfg: PathBuf,
+    /// Truck preset of every controlled truck.
+    #[serde(default = "default_truck")]
+    pub truck: String,
+    /// Period of the controllers [s]; the truck model is integrated every SUMO step in between.
+    #[serde(default = "default_control_period")]
+    pub control_period_s: f64,
+    /// How far ahead SUMO is asked for a leader [m].
+    #[serde(default = "default_radar_range")]
+    pub radar_range_m: f64,
+    #[serde(default)]
+    pub seed: u64,
+    /// Stop after this simulated time [s] (default: the .sumocfg's end).
+    #[serde(default)]
+    pub end_s: Option<f64>,
+    #[serde(default)]
+    pub sensor: SensorConfig,
+    /// Extra SUMO command-line options.
+    #[serde(default)]
+    pub sumo_args: Vec<String>,
+    /// Controlled vehicle types by SUMO vType id.
+    pub types: BTreeMap<String, TypeControl>,
+    /// Where the file was read from (resolves `sumocfg`).
+    #[serde(skip)]
+    pub source: PathBuf,
+}
+
+impl Config {
+    pub fn from_file(path: impl AsRef<Path>) -> Result<Config, ConfigError> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            file: path.to_path_buf(),
+            source,
+        })?;
+        Self::parse(&text, path)
+    }
+
+    /// Parses TOML text; `file` names the source in errors and resolves relative paths.
+    pub fn parse(text: &str, file: &Path) -> Result<Config, ConfigError> {
+        let invalid = |message: String| ConfigError::Invalid {
+            file: file.to_path_buf(),
+            message,
+        };
+        let mut cfg: Config = toml::from_str(text).map_err(|e| invalid(e.to_string()))?;
+        cfg.source = file.to_path_buf();
+        if presets::by_name(&cfg.truck).is_none() {
+            return Err(invalid(format!(
+                "truck = {:?} is not a preset (known: {})",
+                cfg.truck,
+                presets::PRESET_NAMES.join(", ")
+            )));
+        }
+        if !(cfg.control_period_s.is_finite() && cfg.control_period_s > 0.0) {
+            return Err(invalid(format!(
+                "control_period_s = {} must be > 0",
+                cfg.control_period_s
+            )));
+        }
+        if !(cfg.radar_range_m.is_finite() && cfg.radar_range_m > 0.0) {
+            return Err(invalid(format!(
+                "radar_range_m = {} must be > 0",
+                cfg.radar_range_m
+            )));
+        }
+        cfg.sensor.validate().map_err(invalid)?;
+        if cfg.types.is_empty() {
+            return Err(invalid(
+                "[types] lists no controlled vehicle type".to_string(),
+            ));
+        }
+        for (id, control) in &cfg.types {
+            control
+                .validate()
+                .map_err(|m| invalid(format!("[types.{id}]: {m}")))?;
+        }
+        Ok(cfg)
+    }
+
+    /// The .sumocfg path resolved against the scenario file's directory.
+    pub fn sumocfg_path(&self) -> PathBuf {
+        if self.sumocfg.is_absolute() {
+            return self.sumocfg.clone();
+        }
+        self.source
+            .parent()
+            .unwrap_or_else(|| Path::new("."))
+            .join(&self.sumocfg)
+    }
+
+    /// Checks that every configured type exists in the simulation.
+    pub fn check_types(&self, known: &[String]) -> Result<(), ConfigError> {
+        for id in self.types.keys() {
+            if !known.contains(id) {
+                return Err(ConfigError::Invalid {
+                    file: self.source.clone(),
+                    message: format!(
+                        "[types.{id}]: no vType `{id}` in {} (known: {})",
+                        self.sumocfg_path().display(),
+                        known.join(", ")
+                    ),
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = r#"
+sumocfg = "x.sumocfg"
+[types.lead]
+controller = "cc"
+v_cc_kmh = 80
+[types.follow]
+controller = "acc"
+time_gap_s = 1.5
+"#;
+
+    #[test]
+    fn parses_and_defaults() {
+        let cfg = Config::parse(GOOD, Path::new("/a/b/s.toml")).unwrap();
+        assert_eq!(cfg.sumocfg_path(), Path::new("/a/b/x.sumocfg"));
+        assert_eq!(cfg.truck, "vecto40t");
+        let lead = &cfg.types["lead"];
+        assert_eq!(lead.set_speeds().unwrap().v_dhsc, 84.0 / 3.6);
+        assert!(cfg.types["follow"].is_follower());
+        assert!(cfg.check_types(&["lead".into(), "follow".into()]).is_ok());
+        let e = cfg.check_types(&["lead".into()]).unwrap_err().to_string();
+        assert!(e.contains("[types.follow]") && e.contains("s.toml"), "{e}");
+    }
+
+    #[test]
+    fn bad_files_name_file_and_field() {
+        let p = Path::new("s.toml");
+        let e = Config::parse(
+            &GOOD.replace("time_gap_s", "time_gapp_s"),
+            p,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("s.toml") && e.contains("time_gapp_s"), "{e}");
+        let e = Config::parse(&GOOD.replace("\"acc\"", "\"pid\""), p)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("pid"), "{e}");
+        let e = Config::parse(&GOOD.replace("v_cc_kmh = 80", "v_cc_kmh = 90"), p)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("[types.lead]") && e.contains("v_dhsc_kmh"), "{e}");
+        let e = Config::parse(&format!("truck = \"bus\"\n{GOOD}"), p)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("bus") && e.contains("vecto40t"), "{e}");
+    }
+}

@@ -1,0 +1,533 @@
+//! The co-simulation loop: every controlled truck runs leadpredict's truck model and controller,
+//! SUMO moves it at the model's speed (`setSpeed` each step) among SUMO's own traffic.
+//!
+//! Per SUMO step: read each controlled truck's route position, speed and leader from SUMO; if SUMO
+//! did not drive the speed we asked for (its safe-speed check intervened) the model takes SUMO's
+//! speed and the event is counted; run the controller every control period (commands held in
+//! between); integrate the truck model over the step; ask SUMO for the model's new speed.
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+use leadpredict::control::{self, ControllerKind, TargetController};
+use leadpredict::follow::{FollowerController, FollowerInput, GapAcc};
+use leadpredict::road::Road;
+use leadpredict::sensor::{GpsReading, RadarReading, Sensors};
+use leadpredict::vehicle::{presets, Command, Truck, TruckParams};
+use serde::Serialize;
+
+use crate::config::{Config, TypeControl};
+use crate::route::RouteGeometry;
+use crate::sumo::{Sumo, SumoError};
+
+/// Diesel density [g/l] for l/100 km figures.
+pub const DIESEL_G_PER_L: f64 = 832.0;
+/// Gap below which the safety layer brakes whatever the controller asks [m].
+pub const MIN_SAFE_GAP_M: f64 = 2.0;
+/// Deceleration a controller may need before the safety layer takes over [m/s^2].
+const COMFORT_DECEL: f64 = 1.5;
+/// Speed difference between what we asked SUMO and what it drove that counts as an override [m/s].
+const OVERRIDE_TOL: f64 = 0.05;
+
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error(transparent)]
+    Config(#[from] crate::config::ConfigError),
+    #[error("SUMO: {0}")]
+    Sumo(#[from] SumoError),
+    #[error("{0}")]
+    Setup(String),
+    #[error("{file}: {source}")]
+    Output {
+        file: PathBuf,
+        source: std::io::Error,
+    },
+}
+
+/// Builds a follower controller for a vehicle type. The default handles `acc`; the MPC follower
+/// plugs in through [`Runner::with_follower_factory`] until it is wired in by default.
+pub type FollowerFactory = Box<
+    dyn Fn(&str, &TypeControl, &Arc<Road>, &TruckParams) -> Result<Box<dyn FollowerController>, String>,
+>;
+
+/// The gap-law ACC with a constant-time-gap spacing policy.
+pub struct TimeGapAcc {
+    pub acc: GapAcc,
+    pub time_gap_s: f64,
+    pub standstill_gap_m: f64,
+}
+
+impl TimeGapAcc {
+    pub fn new(time_gap_s: f64, standstill_gap_m: f64, free_speed: f64) -> Self {
+        TimeGapAcc {
+            acc: GapAcc::new(standstill_gap_m, free_speed),
+            time_gap_s,
+            standstill_gap_m,
+        }
+    }
+}
+
+impl FollowerController for TimeGapAcc {
+    fn name(&self) -> &'static str {
+        "acc"
+    }
+
+    fn command(&mut self, input: &FollowerInput, truck: &Truck, road: &Road, dt: f64) -> Command {
+        self.acc.desired_gap_m = self.standstill_gap_m + self.time_gap_s * input.gps.speed_mps;
+        self.acc.command(input, truck, road, dt)
+    }
+}
+
+/// The default follower factory: `acc` only.
+pub fn default_follower(
+    vtype: &str,
+    control: &TypeControl,
+    _road: &Arc<Road>,
+    _params: &TruckParams,
+) -> Result<Box<dyn FollowerController>, String> {
+    match *control {
+        TypeControl::Acc {
+            time_gap_s,
+            standstill_gap_m,
+            free_speed_kmh,
+        } => Ok(Box::new(TimeGapAcc::new(
+            time_gap_s,
+            standstill_gap_m,
+            free_speed_kmh / 3.6,
+        ))),
+        TypeControl::Mpc { .. } => Err(format!(
+            "[types.{vtype}]: controller = \"mpc\" needs the MPC follower (leadpredict::mpc), which has no \
+             FollowerController in this build yet; use controller = \"acc\" or register it with \
+             Runner::with_follower_factory"
+        )),
+        _ => Err(format!("[types.{vtype}]: {} is not a follower controller", control.name())),
+    }
+}
+
+/// Net longitudinal force a command produces on the truck now [N] (traction minus brakes).
+fn net_force(truck: &Truck, cmd: &Command) -> f64 {
+    let te = cmd
+        .engine_torque_nm
+        .clamp(truck.coast_torque(), truck.max_torque());
+    truck.k_e() * te - cmd.brake_force_n.max(0.0)
+}
+
+/// The command that gives acceleration `a` on road angle `alpha` (engine drag first, then brakes).
+fn accel_command(truck: &Truck, alpha: f64, a: f64) -> Command {
+    let p = &truck.params;
+    let force = p.m_tot(truck.gear) * a + p.resistance(truck.v, alpha);
+    if force >= 0.0 {
+        Command {
+            engine_torque_nm: force / truck.k_e(),
+            brake_force_n: 0.0,
+        }
+    } else {
+        let drag = -truck.k_e() * truck.coast_torque();
+        Command {
+            engine_torque_nm: f64::NEG_INFINITY,
+            brake_force_n: (-force - drag).max(0.0),
+        }
+    }
+}
+
+/// Deceleration needed to stop closing in before the gap shrinks to [`MIN_SAFE_GAP_M`], when it
+/// exceeds what a controller is expected to handle (a cut-in, a braking leader).
+fn safety_accel(radar: &RadarReading, truck: &Truck) -> Option<f64> {
+    if !radar.target_present {
+        return None;
+    }
+    let max_decel = truck.params.max_brake_force(truck.v) / truck.params.m_tot(truck.gear);
+    let margin = radar.gap_m - MIN_SAFE_GAP_M;
+    if margin <= 0.0 {
+        return Some(-max_decel);
+    }
+    let closing = -radar.relative_speed_mps;
+    if closing <= 0.0 {
+        return None;
+    }
+    let needed = closing * closing / (2.0 * margin);
+    (needed > COMFORT_DECEL).then(|| -needed.min(max_decel))
+}
+
+enum Brain {
+    /// A target truck: its CC/LACC, with an ACC that takes over behind slower traffic.
+    Target {
+        controller: Box<dyn TargetController>,
+        acc: TimeGapAcc,
+    },
+    Follower(Box<dyn FollowerController>),
+}
+
+/// Per-truck results.
+#[derive(Debug, Clone, Serialize)]
+pub struct TruckSummary {
+    pub id: String,
+    pub vtype: String,
+    pub controller: String,
+    pub depart_s: f64,
+    pub end_s: f64,
+    pub arrived: bool,
+    pub distance_m: f64,
+    pub mean_speed_kmh: f64,
+    /// Fuel from leadpredict's fuel map [g] and per 100 km [l].
+    pub fuel_model_g: f64,
+    pub fuel_model_l_per_100km: f64,
+    /// SUMO's HBEFA4 fuel [g] (cross-check only: the model's documented fit error is about 29 %).
+    pub fuel_sumo_g: f64,
+    pub fuel_sumo_l_per_100km: f64,
+    pub brake_energy_kj: f64,
+    pub engine_work_mj: f64,
+    /// Bumper-to-bumper gap to whatever was ahead within radar range (None: never anything).
+    pub min_gap_m: Option<f64>,
+    pub mean_gap_m: Option<f64>,
+    /// Smallest gap / own speed while above 5 m/s [s].
+    pub min_time_gap_s: Option<f64>,
+    pub leader_changes: u32,
+    /// Steps in which SUMO's safe-speed check drove slower than the model asked.
+    pub sumo_speed_overrides: u32,
+    /// Steps in which the plugin's safety layer overrode the controller.
+    pub safety_interventions: u32,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct CollisionRecord {
+    pub t: f64,
+    pub vehicles: Vec<String>,
+}
+
+/// Results of one run.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunSummary {
+    pub scenario: String,
+    pub sumocfg: String,
+    pub backend: &'static str,
+    pub sim_time_s: f64,
+    pub steps: u64,
+    pub wall_time_s: f64,
+    pub real_time_factor: f64,
+    pub controlled_trucks: usize,
+    pub collisions: Vec<CollisionRecord>,
+    pub trucks: Vec<TruckSummary>,
+}
+
+struct Controlled {
+    vtype: String,
+    control_name: &'static str,
+    truck: Truck,
+    road: Arc<Road>,
+    geometry: Arc<RouteGeometry>,
+    brain: Brain,
+    sensors: Sensors,
+    cmd: Command,
+    next_control_t: f64,
+    depart_s: f64,
+    start_s: f64,
+    asked_speed: Option<f64>,
+    leader: Option<String>,
+    leader_changes: u32,
+    gap_min: f64,
+    gap_time_sum: f64,
+    gap_time: f64,
+    time_gap_min: f64,
+    fuel_sumo_g: f64,
+    overrides: u32,
+    interventions: u32,
+}
+
+impl Controlled {
+    fn summary(&self, id: &str, end_s: f64, arrived: bool) -> TruckSummary {
+        let distance = self.truck.s - self.start_s;
+        let per_100km = |g: f64| {
+            if distance > 0.0 {
+                g / DIESEL_G_PER_L / (distance / 100_000.0)
+            } else {
+                0.0
+            }
+        };
+        let duration = end_s - self.depart_s;
+        let finite = |x: f64| x.is_finite().then_some(x);
+        TruckSummary {
+            id: id.to_string(),
+            vtype: self.vtype.clone(),
+            controller: self.control_name.to_string(),
+            depart_s: self.depart_s,
+            end_s,
+            arrived,
+            distance_m: distance,
+            mean_speed_kmh: if duration > 0.0 { distance / duration * 3.6 } else { 0.0 },
+            fuel_model_g: self.truck.fuel_g,
+            fuel_model_l_per_100km: per_100km(self.truck.fuel_g),
+            fuel_sumo_g: self.fuel_sumo_g,
+            fuel_sumo_l_per_100km: per_100km(self.fuel_sumo_g),
+            brake_energy_kj: self.truck.brake_energy_j / 1e3,
+            engine_work_mj: self.truck.engine_work_j / 1e6,
+            min_gap_m: finite(self.gap_min),
+            mean_gap_m: (self.gap_time > 0.0).then(|| self.gap_time_sum / self.gap_time),
+            min_time_gap_s: finite(self.time_gap_min),
+            leader_changes: self.leader_changes,
+            sumo_speed_overrides: self.overrides,
+            safety_interventions: self.interventions,
+        }
+    }
+}
+
+fn seed_for(base: u64, id: &str) -> u64 {
+    // FNV-1a: a stable per-vehicle seed.
+    id.bytes().fold(0xcbf2_9ce4_8422_2325 ^ base, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
+    })
+}
+
+/// Runs a scenario.
+pub struct Runner {
+    pub config: Config,
+    follower_factory: FollowerFactory,
+    /// Extra SUMO options (e.g. output files), appended after the config's.
+    pub extra_sumo_args: Vec<String>,
+}
+
+impl Runner {
+    pub fn new(config: Config) -> Runner {
+        Runner {
+            config,
+            follower_factory: Box::new(default_follower),
+            extra_sumo_args: Vec::new(),
+        }
+    }
+
+    pub fn with_follower_factory(mut self, factory: FollowerFactory) -> Runner {
+        self.follower_factory = factory;
+        self
+    }
+
+    fn brain(&self, vtype: &str, control: &TypeControl, road: &Arc<Road>, params: &TruckParams) -> Result<Brain, RunError> {
+        Ok(match *control {
+            TypeControl::Cc { acc_time_gap_s, .. } | TypeControl::Lacc { acc_time_gap_s, .. } => {
+                let speeds = control.set_speeds().expect("targets have set speeds");
+                let kind = if matches!(control, TypeControl::Cc { .. }) {
+                    ControllerKind::Cc
+                } else {
+                    ControllerKind::Lacc
+                };
+                Brain::Target {
+                    controller: control::make(kind, speeds),
+                    acc: TimeGapAcc::new(acc_time_gap_s, 5.0, speeds.v_cc),
+                }
+            }
+            _ => Brain::Follower((self.follower_factory)(vtype, control, road, params).map_err(RunError::Setup)?),
+        })
+    }
+
+    /// Runs the scenario to its end. `sumo_args_out` adds SUMO outputs (e.g. collision output).
+    pub fn run(&self) -> Result<RunSummary, RunError> {
+        let cfg = &self.config;
+        let sumocfg = cfg.sumocfg_path();
+        if !sumocfg.is_file() {
+            return Err(RunError::Setup(format!(
+                "{}: sumocfg = {:?} does not exist ({})",
+                cfg.source.display(),
+                cfg.sumocfg,
+                sumocfg.display()
+            )));
+        }
+        let params = presets::by_name(&cfg.truck).expect("validated preset");
+        let mut args = vec![
+            "-c".to_string(),
+            sumocfg.to_string_lossy().into_owned(),
+            "--no-step-log".into(),
+            "true".into(),
+        ];
+        args.extend(cfg.sumo_args.iter().cloned());
+        args.extend(self.extra_sumo_args.iter().cloned());
+        let wall = Instant::now();
+        let mut sumo = Sumo::start(&args)?;
+        cfg.check_types(&sumo.vehicle_type_ids()?)?;
+        let dt = sumo.delta_t()?;
+        let end_s = cfg.end_s.unwrap_or(f64::INFINITY);
+
+        let mut geometries: HashMap<Vec<String>, Arc<RouteGeometry>> = HashMap::new();
+        let mut active: BTreeMap<String, Controlled> = BTreeMap::new();
+        let mut done: Vec<TruckSummary> = Vec::new();
+        let mut collisions = Vec::new();
+        let mut steps = 0u64;
+        let mut t = sumo.time()?;
+
+        while sumo.min_expected()? > 0 && t < end_s {
+            sumo.step()?;
+            steps += 1;
+            t = sumo.time()?;
+
+            for id in sumo.arrived()? {
+                if let Some(c) = active.remove(&id) {
+                    done.push(c.summary(&id, t, true));
+                }
+            }
+            let colliding = sumo.colliding()?;
+            if !colliding.is_empty() {
+                collisions.push(CollisionRecord {
+                    t,
+                    vehicles: colliding,
+                });
+            }
+            for id in sumo.departed()? {
+                let vtype = sumo.vehicle_type(&id)?;
+                let Some(control) = cfg.types.get(&vtype) else {
+                    continue;
+                };
+                let route = sumo.route(&id)?;
+                let geometry = match geometries.get(&route) {
+                    Some(g) => Arc::clone(g),
+                    None => {
+                        let g = Arc::new(RouteGeometry::build(&sumo, &id, &route)?);
+                        geometries.insert(route, Arc::clone(&g));
+                        g
+                    }
+                };
+                let road = geometry.road();
+                let s = geometry.position(
+                    sumo.route_index(&id)?.max(0) as usize,
+                    &sumo.road_id(&id)?,
+                    sumo.lane_position(&id)?,
+                );
+                let truck = Truck::new(params.clone(), s, sumo.speed(&id)?);
+                let brain = self.brain(&vtype, control, &road, &params)?;
+                active.insert(
+                    id.clone(),
+                    Controlled {
+                        vtype,
+                        control_name: control.name(),
+                        truck,
+                        road,
+                        geometry,
+                        brain,
+                        sensors: Sensors::new(cfg.sensor.clone(), seed_for(cfg.seed, &id)),
+                        cmd: Command::coast(),
+                        next_control_t: t,
+                        depart_s: t,
+                        start_s: s,
+                        asked_speed: None,
+                        leader: None,
+                        leader_changes: 0,
+                        gap_min: f64::INFINITY,
+                        gap_time_sum: 0.0,
+                        gap_time: 0.0,
+                        time_gap_min: f64::INFINITY,
+                        fuel_sumo_g: 0.0,
+                        overrides: 0,
+                        interventions: 0,
+                    },
+                );
+            }
+
+            for (id, c) in active.iter_mut() {
+                let v_sumo = sumo.speed(id)?;
+                if let Some(asked) = c.asked_speed {
+                    if v_sumo < asked - OVERRIDE_TOL {
+                        c.overrides += 1;
+                    }
+                }
+                c.truck.v = v_sumo;
+                c.truck.s = c.geometry.position(
+                    sumo.route_index(id)?.max(0) as usize,
+                    &sumo.road_id(id)?,
+                    sumo.lane_position(id)?,
+                );
+                c.fuel_sumo_g += sumo.fuel_mg_per_s(id)? * dt / 1000.0;
+
+                let leader = sumo.leader(id, cfg.radar_range_m)?;
+                let truth = match &leader {
+                    Some(l) => Some((l.gap_m, sumo.speed(&l.id)? - v_sumo)),
+                    None => None,
+                };
+                let leader_id = leader.as_ref().map(|l| l.id.clone());
+                if leader_id != c.leader {
+                    if leader_id.is_some() {
+                        c.leader_changes += 1;
+                    }
+                    c.leader = leader_id;
+                }
+                if let Some(l) = &leader {
+                    c.gap_min = c.gap_min.min(l.gap_m);
+                    c.gap_time_sum += l.gap_m * dt;
+                    c.gap_time += dt;
+                    if v_sumo > 5.0 {
+                        c.time_gap_min = c.time_gap_min.min(l.gap_m / v_sumo);
+                    }
+                }
+
+                let radar = c.sensors.radar(t, dt, truth);
+                let gps: GpsReading = c.sensors.gps(c.truck.s, c.truck.v);
+                if t + 1e-9 >= c.next_control_t {
+                    c.next_control_t += cfg.control_period_s;
+                    let input = FollowerInput { t, gps, radar };
+                    let period = cfg.control_period_s;
+                    let mut cmd = match &mut c.brain {
+                        Brain::Target { controller, acc } => {
+                            let cruise = controller.command(&c.truck, &c.road, t, period);
+                            if radar.target_present {
+                                let follow = acc.command(&input, &c.truck, &c.road, period);
+                                if net_force(&c.truck, &follow) < net_force(&c.truck, &cruise) {
+                                    follow
+                                } else {
+                                    cruise
+                                }
+                            } else {
+                                cruise
+                            }
+                        }
+                        Brain::Follower(f) => f.command(&input, &c.truck, &c.road, period),
+                    };
+                    if let Some(a) = safety_accel(&radar, &c.truck) {
+                        let safe = accel_command(&c.truck, c.road.angle(c.truck.s), a);
+                        if net_force(&c.truck, &safe) < net_force(&c.truck, &cmd) {
+                            cmd = safe;
+                            c.interventions += 1;
+                        }
+                    }
+                    c.cmd = cmd;
+                }
+                c.truck.step(&c.road, &c.cmd, dt);
+                sumo.set_speed(id, c.truck.v)?;
+                c.asked_speed = Some(c.truck.v);
+            }
+        }
+        for (id, c) in &active {
+            done.push(c.summary(id, t, false));
+        }
+        done.sort_by(|a, b| a.id.cmp(&b.id));
+        sumo.close()?;
+        let wall_time_s = wall.elapsed().as_secs_f64();
+        Ok(RunSummary {
+            scenario: cfg.source.display().to_string(),
+            sumocfg: sumocfg.display().to_string(),
+            backend: if crate::sumo::is_libsumo() { "libsumo" } else { "libtraci" },
+            sim_time_s: t,
+            steps,
+            wall_time_s,
+            real_time_factor: if wall_time_s > 0.0 { t / wall_time_s } else { f64::INFINITY },
+            controlled_trucks: done.len(),
+            collisions,
+            trucks: done,
+        })
+    }
+}
+
+/// Writes `summary.json` and `trucks.csv` into `dir`.
+pub fn write_outputs(summary: &RunSummary, dir: &Path) -> Result<(), RunError> {
+    let io = |file: PathBuf| move |source: std::io::Error| RunError::Output { file, source };
+    std::fs::create_dir_all(dir).map_err(io(dir.to_path_buf()))?;
+    let json_path = dir.join("summary.json");
+    let json = serde_json::to_string_pretty(summary).expect("summary serialises");
+    std::fs::write(&json_path, json + "\n").map_err(io(json_path.clone()))?;
+    let csv_path = dir.join("trucks.csv");
+    let mut w = csv::Writer::from_path(&csv_path)
+        .map_err(|e| RunError::Output { file: csv_path.clone(), source: e.into() })?;
+    for truck in &summary.trucks {
+        w.serialize(truck)
+            .map_err(|e| RunError::Output { file: csv_path.clone(), source: e.into() })?;
+    }
+    w.flush().map_err(io(csv_path))?;
+    Ok(())
+}
