@@ -16,3 +16,4 @@ pub mod mpc;
 pub mod evaluate;
 pub mod study;
 pub mod compare;
+pub mod sweep;

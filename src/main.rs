@@ -34,6 +34,8 @@ enum Command {
         #[arg(long, default_value = "out")]
         out: PathBuf,
     },
+    /// Desired gap x follower mass sweep, CC and LACC leaders: sweep.csv and sweep.svg.
+    Sweep(leadpredict::sweep::SweepArgs),
     /// Evaluate a predictor on a leader log (thesis mode and horizon mode).
     Evaluate(leadpredict::evaluate::EvaluateArgs),
     /// Identification studies of chapters 3 and 4.
@@ -65,6 +67,10 @@ fn main() -> ExitCode {
         Command::Compare { scenario, out } => leadpredict::compare::run(&scenario, &out).map(|r| {
             r.print();
             println!("wrote {}", out.display());
+        }),
+        Command::Sweep(args) => leadpredict::sweep::run(&args).map(|rows| {
+            leadpredict::sweep::print(&rows);
+            println!("wrote {}", args.out.display());
         }),
         Command::Evaluate(args) => leadpredict::evaluate::run(&args).map(|r| println!("{r}")),
         Command::Study(Study::Greybox(args)) => {

@@ -189,129 +189,41 @@ fn lacc_saves_brake_energy_on_the_long_haul_profile() {
     ))
     .expect("long-haul profile loads");
     let speeds = SetSpeeds::default();
-    for name in ["vecto40t"] {
-        let s_end = road.end() - 10.0;
-        let mut cc = CruiseControl::new(speeds);
-        let mut lacc = LookAheadCruiseControl::new(speeds);
-        let run_cc = drive(preset(name), &road, &mut cc, speeds.v_cc, s_end, DT);
-        let run_lacc = drive(preset(name), &road, &mut lacc, speeds.v_cc, s_end, DT);
-        let brake_cut = 1.0 - run_lacc.brake_j / run_cc.brake_j;
-        let time_change = run_lacc.duration_s / run_cc.duration_s - 1.0;
-        let fuel_change = run_lacc.fuel_g / run_cc.fuel_g - 1.0;
-        eprintln!(
-            "{name}: 108 km: brake CC {:.2} MJ, LACC {:.2} MJ ({:+.1} %); fuel CC {:.2} kg, LACC {:.2} kg \
-             ({:+.2} %); time CC {:.0} s, LACC {:.0} s ({:+.2} %)",
-            run_cc.brake_j / 1e6,
-            run_lacc.brake_j / 1e6,
-            -100.0 * brake_cut,
-            run_cc.fuel_g / 1e3,
-            run_lacc.fuel_g / 1e3,
-            100.0 * fuel_change,
-            run_cc.duration_s,
-            run_lacc.duration_s,
-            100.0 * time_change
-        );
-        if name == "vecto40t" {
-            assert!(
-                brake_cut >= 0.25,
-                "{name}: brake energy cut only {:.1} %",
-                100.0 * brake_cut
-            );
-            assert!(
-                run_lacc.fuel_g <= run_cc.fuel_g,
-                "{name}: LACC used more fuel"
-            );
-            assert!(
-                time_change.abs() <= 0.02,
-                "{name}: trip time changed {:.2} %",
-                100.0 * time_change
-            );
-        }
-    }
-}
-
-#[test]
-#[ignore]
-fn scratch_tune() {
-    use leadpredict::control::lacc::LaccConfig;
-    let road = Road::from_csv(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/scenarios/roads/vecto301_long_haul_10m.csv"
-    ))
-    .unwrap();
-    let speeds = SetSpeeds::default();
+    // vecto40t only: the thesis preset has a single gear with 2500 Nm, so it cannot climb grades
+    // above about 2.5 % ((3.11) has no steady state there) and stalls on this profile's 6 % ramps.
+    let params = preset("vecto40t");
     let s_end = road.end() - 10.0;
     let mut cc = CruiseControl::new(speeds);
-    let run_cc = drive(preset("vecto40t"), &road, &mut cc, speeds.v_cc, s_end, DT);
-    let grid: Vec<(f64, f64, f64, f64, f64, f64)> = std::env::var("GRID")
-        .unwrap()
-        .split(';')
-        .map(|g| {
-            let x: Vec<f64> = g.split(',').map(|v| v.parse().unwrap()).collect();
-            (x[0], x[1], x[2], x[3], x[4], x[5])
-        })
-        .collect();
-    for (dip, boost, lead, margin, dipb, preview) in grid {
-        let cfg = LaccConfig {
-            max_dip: dip * KMH,
-            max_dip_braking: dipb * KMH,
-            preview_m: preview,
-            boost: boost * KMH,
-            boost_lead_m: lead,
-            peak_margin: margin * KMH,
-            ..LaccConfig::default()
-        };
-        let mut lacc = LookAheadCruiseControl::with_config(speeds, cfg);
-        let r = drive(preset("vecto40t"), &road, &mut lacc, speeds.v_cc, s_end, DT);
-        eprintln!(
-            "preview {preview} dip {dip} dipb {dipb} boost {boost} lead {lead} margin {margin}: brake {:+.1} % fuel {:+.2} % time {:+.2} %",
-            100.0 * (r.brake_j / run_cc.brake_j - 1.0),
-            100.0 * (r.fuel_g / run_cc.fuel_g - 1.0),
-            100.0 * (r.duration_s / run_cc.duration_s - 1.0)
-        );
-    }
-}
-
-#[test]
-#[ignore]
-fn scratch_dump() {
-    use std::io::Write;
-    let road = Road::from_csv(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/scenarios/roads/vecto301_long_haul_10m.csv"
-    ))
-    .unwrap();
-    let speeds = SetSpeeds::default();
-    let s_end = road.end() - 10.0;
-    let mut f = std::fs::File::create("/tmp/lacc_dump.csv").unwrap();
-    writeln!(f, "ctl,t,s,v,grade,z,mode,brake_j,fuel_g").unwrap();
-    for ctl in ["cc", "lacc"] {
-        let mut cc = CruiseControl::new(speeds);
-        let mut lacc = LookAheadCruiseControl::new(speeds);
-        let mut truck = Truck::new(preset("vecto40t"), 0.0, speeds.v_cc);
-        let mut t = 0.0;
-        while truck.s < s_end {
-            let cmd = if ctl == "cc" {
-                cc.command(&truck, &road, t, DT)
-            } else {
-                lacc.command(&truck, &road, t, DT)
-            };
-            truck.step(&road, &cmd, DT);
-            t += DT;
-            writeln!(
-                f,
-                "{ctl},{t:.1},{:.1},{:.3},{:.4},{:.2},{:?},{:.0},{:.1}",
-                truck.s,
-                truck.v,
-                road.grade(truck.s),
-                road.elevation(truck.s),
-                lacc.mode(),
-                truck.brake_energy_j,
-                truck.fuel_g
-            )
-            .unwrap();
-        }
-    }
+    let mut lacc = LookAheadCruiseControl::new(speeds);
+    let run_cc = drive(params.clone(), &road, &mut cc, speeds.v_cc, s_end, DT);
+    let run_lacc = drive(params, &road, &mut lacc, speeds.v_cc, s_end, DT);
+    let brake_cut = 1.0 - run_lacc.brake_j / run_cc.brake_j;
+    let time_change = run_lacc.duration_s / run_cc.duration_s - 1.0;
+    let fuel_change = run_lacc.fuel_g / run_cc.fuel_g - 1.0;
+    eprintln!(
+        "vecto40t, 108 km: brake CC {:.2} MJ, LACC {:.2} MJ ({:+.1} %); fuel CC {:.2} kg, \
+         LACC {:.2} kg ({:+.2} %); time CC {:.0} s, LACC {:.0} s ({:+.2} %)",
+        run_cc.brake_j / 1e6,
+        run_lacc.brake_j / 1e6,
+        -100.0 * brake_cut,
+        run_cc.fuel_g / 1e3,
+        run_lacc.fuel_g / 1e3,
+        100.0 * fuel_change,
+        run_cc.duration_s,
+        run_lacc.duration_s,
+        100.0 * time_change
+    );
+    assert!(
+        brake_cut >= 0.25,
+        "brake energy cut only {:.1} %",
+        100.0 * brake_cut
+    );
+    assert!(run_lacc.fuel_g <= run_cc.fuel_g, "LACC used more fuel");
+    assert!(
+        time_change.abs() <= 0.02,
+        "trip time changed {:.2} %",
+        100.0 * time_change
+    );
 }
 
 #[test]

@@ -327,7 +327,7 @@ fn debug_scratch() {
     let mut cc = CruiseControl::new(SetSpeeds::default());
     let leader = leader_run(&road, &mut cc, &clk);
     let mut short = leader.clone();
-    short.samples.truncate(601);
+    short.samples.truncate(31);
     let (run, mpc) = follow(&road, &short, MpcConfig::default(), perfect(&leader), &SensorConfig::default(), &clk);
     for s in run.samples.iter().step_by(20) {
         eprintln!("t {:.1} v {:.2} gap {:.2} te {:.0} brake {:.0} grade {:.3}", s.own.t, s.own.v, s.gap_m, s.own.engine_torque_nm, s.own.service_brake_force_n + s.own.retarder_force_n, s.own.grade);
@@ -336,7 +336,7 @@ fn debug_scratch() {
     eprintln!("status {:?}", mpc.status());
     eprintln!("{}", describe("x", &run, &mpc));
     for k in (0..plan.qp.v.len()).step_by(10) {
-        eprintln!("tau {:.0} v {:.2} gap {:.2} F {:.0} Fn {:.0} B {:.0} vL {:.2}", plan.qp.tau[k], plan.qp.v[k], plan.qp.gap[k],
-          plan.qp.traction_n.get(k).copied().unwrap_or(0.0), plan.qp.engine_drag_n.get(k).copied().unwrap_or(0.0), plan.qp.brake_n.get(k).copied().unwrap_or(0.0), plan.leader.v[k]);
+        eprintln!("tau {:.0} v {:.2} gap {:.2} F {:.0} B {:.0}", plan.qp.tau[k], plan.qp.v[k], plan.qp.gap[k],
+          plan.qp.traction_n.get(k).copied().unwrap_or(0.0), plan.qp.brake_n.get(k).copied().unwrap_or(0.0));
     }
 }

@@ -24,6 +24,10 @@ fn explore() {
     let mut sw = SwitchedArx::new(road.clone());
     let r = evaluate_log(&log, &mut sw, 1200.0, 150.0).unwrap();
     println!("{r}");
+    let (t, rf, p) = r.series.clone().unwrap();
+    let mut out = String::new();
+    for i in 0..t.len() { out.push_str(&format!("{},{},{}\n", t[i], rf[i], p[i])); }
+    std::fs::write("/tmp/pred1_series.csv", out).unwrap();
     println!("{:?}", sw.model());
 }
 

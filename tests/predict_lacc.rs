@@ -236,3 +236,21 @@ fn debug_segments() {
     }
     eprintln!("{:?}", p.segment_spans());
 }
+
+#[test]
+#[ignore]
+fn debug_horizon() {
+    let log = lacc_log();
+    let mut p = SwitchedGreybox::new(road());
+    let h = Horizon::default();
+    for i in 0..log.t.len() - 151 {
+        p.observe(&obs(log, i));
+        if log.t[i] < TRAIN_S || i % 50 != 0 {
+            continue;
+        }
+        let traj = p.predict(&h);
+        let e150 = traj.v[150] - log.v_true[i + 150];
+        let e60 = traj.v[60] - log.v_true[i + 60];
+        eprintln!("t {} v {:.2} e60 {e60:.2} e150 {e150:.2} pred150 {:.2} {:?}", log.t[i], log.v_true[i], traj.v[150], p.model().map(|m| (m.v_cc, m.v_dhsc, m.coast, m.drive, m.rule)));
+    }
+}

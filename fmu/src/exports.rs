@@ -465,3 +465,64 @@ unsupported!(fmi2GetStatus, SYNCHRONOUS, (kind: c_int, value: *mut Status));
 unsupported!(fmi2GetIntegerStatus, SYNCHRONOUS, (kind: c_int, value: *mut fmi2Integer));
 unsupported!(fmi2GetStringStatus, SYNCHRONOUS, (kind: c_int, value: *mut fmi2String));
 
+
+#[cfg(test)]
+mod tests {
+    use std::sync::{Arc, Mutex};
+
+    use super::*;
+    use crate::instance::State;
+
+    fn logged_instance() -> (fmi2Component, Arc<Mutex<Vec<(Status, String)>>>) {
+        let log = Arc::new(Mutex::new(Vec::new()));
+        let sink_log = log.clone();
+        let sink: LogSink = Box::new(move |status, category, message| {
+            sink_log.lock().unwrap().push((status, format!("{category}: {message}")))
+        });
+        let inst = Box::new(Instance::new(crate::models()[0], "t", None, sink, true));
+        let c = Box::into_raw(inst) as fmi2Component;
+        live().push(c as usize);
+        (c, log)
+    }
+
+    #[test]
+    fn a_panic_becomes_fatal_and_is_logged() {
+        let (c, log) = logged_instance();
+        let status = with_instance(c, "fmi2DoStep", |_| panic!("model bug"));
+        assert_eq!(status, Status::Fatal);
+        let inst = unsafe { &*(c as *const Instance) };
+        assert_eq!(inst.state(), State::Fatal);
+        // After a fatal error every call but free is refused.
+        assert_eq!(fmi2Reset(c), Status::Error);
+        let messages = log.lock().unwrap().clone();
+        assert!(
+            messages
+                .iter()
+                .any(|(s, m)| *s == Status::Fatal && m.contains("logStatusFatal") && m.contains("model bug")),
+            "{messages:?}"
+        );
+        unsafe { fmi2FreeInstance(c) };
+        assert_eq!(fmi2Reset(c), Status::Error, "freed pointer");
+    }
+
+    #[test]
+    fn refused_values_are_logged_with_the_variable_name() {
+        let (c, log) = logged_instance();
+        let vr = crate::models::truck::vr::BRAKE_FORCE_CMD;
+        let nan = f64::NAN;
+        assert_eq!(unsafe { fmi2SetReal(c, &vr, 1, &nan) }, Status::Error);
+        let big = 5.0e6;
+        assert_eq!(fmi2Reset(c), Status::Ok);
+        assert_eq!(unsafe { fmi2SetReal(c, &vr, 1, &big) }, Status::Error);
+        let messages = log.lock().unwrap().clone();
+        let errors: Vec<&String> = messages
+            .iter()
+            .filter(|(s, _)| *s == Status::Error)
+            .map(|(_, m)| m)
+            .collect();
+        assert_eq!(errors.len(), 2, "{messages:?}");
+        assert!(errors[0].contains("brake_force_cmd") && errors[0].contains("finite"), "{}", errors[0]);
+        assert!(errors[1].contains("brake_force_cmd") && errors[1].contains("maximum"), "{}", errors[1]);
+        unsafe { fmi2FreeInstance(c) };
+    }
+}

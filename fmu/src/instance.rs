@@ -1,8 +1,9 @@
 //! One FMU instance: the FMI 2.0 co-simulation state machine around a model.
 //!
 //! States and the calls allowed in them follow the FMI 2.0 co-simulation state chart (and the
-//! masks of the Reference-FMUs). A call out of order is refused with `fmi2Error` and a logged
-//! message, and the instance stays where it was. Refused values (NaN, infinities, out of range,
+//! masks of the Reference-FMUs). A call out of order (including setting a variable that cannot be
+//! set in the current state) is refused with `fmi2Error` and a logged message, and the instance
+//! stays where it was. Refused values (NaN, infinities, out of range,
 //! unknown value references, null pointers) and model failures put the instance into the error
 //! state, from which only get, reset, free and set-debug-logging are accepted.
 
@@ -365,7 +366,7 @@ impl Instance {
                     Phase::Configuration => "at all",
                     Phase::Stepping => "after initialization",
                 };
-                return self.fail(
+                return self.refuse(
                     func,
                     &format!("{} ({}, {}) cannot be set {when}", v.name, v.causality.as_str(), v.variability.as_str()),
                 );

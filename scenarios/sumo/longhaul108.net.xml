@@ -1,11 +1,11 @@
 <?xml version="1.0" encoding="UTF-8"?>
 
-<!-- generated on 2026-12-12T16:24:51.587791+00:00 by Eclipse SUMO netconvert 1.28.0
+<!-- generated on 2026-12-12T16:31:30.523888+00:00 by Eclipse SUMO netconvert 1.28.0
 <netconvertConfiguration xmlns:xsi="http://www.w3.org/2001/XMLSchema-instance" xsi:noNamespaceSchemaLocation="http://sumo.dlr.de/xsd/netconvertConfiguration.xsd">
 
     <input>
-        <node-files value="/tmp/tmps8ubqb1x/longhaul108.nod.xml"/>
-        <edge-files value="/tmp/tmps8ubqb1x/longhaul108.edg.xml"/>
+        <node-files value="/tmp/tmppk9ogfdz/longhaul108.nod.xml"/>
+        <edge-files value="/tmp/tmppk9ogfdz/longhaul108.edg.xml"/>
     </input>
 
     <output>

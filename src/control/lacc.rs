@@ -19,21 +19,29 @@
 //! 3. **coast later**: cruise for one more re-planning period, then coast as in 2.
 //!
 //! Rules (state machine with modes [`LaccMode`]):
-//! - *Cruise → Coast* when CC would brake ahead (the downhill would push it past v_DHSC) and
-//!   coasting later would overshoot the peak target `v_DHSC - peak_margin`, so this is the last
-//!   moment to start; provided coasting now keeps the peak below that target (braking avoided,
-//!   Figure 5.11) or at least needs no engine before the peak (a long descent where braking is
-//!   unavoidable: coasting still delays v_DHSC and shortens the braking, Figure 2.1).
-//!   The latest start makes the dip no deeper than needed, which keeps the average speed close
-//!   to v_CC.
-//! - *Coast → Cruise* when coasting from here would no longer bring the speed above v_CC (the
-//!   downhill is over) and the truck is at or below v_CC.
+//! - *Cruise → Coast* when all of these hold:
+//!   - CC would brake ahead (the downhill would push it past v_DHSC);
+//!   - coasting now lifts the speed back above v_CC on the downhill with no uphill before it;
+//!   - either coasting now keeps the peak below the target `v_DHSC - peak_margin` with the whole
+//!     coast phase in view (braking avoided, Figure 5.11), or braking cannot be avoided but the
+//!     coast needs no engine before the peak and dips at most `max_dip_braking` (a long descent:
+//!     coasting still delays v_DHSC and shortens the braking, Figure 2.1);
+//!   - coasting later would overshoot the peak target, so this is the last moment to start. The
+//!     latest start makes the dip no deeper than needed, which keeps the average speed close to
+//!     v_CC.
+//! - *Coast → Cruise* when none of these holds any more: the truck is above v_CC; the coast still
+//!   pays as above; the downhill ahead still brings the speed above v_CC with neither engine nor
+//!   uphill first. Then the downhill is over (or an uphill comes first) and CC resumes.
 //! - *Cruise → Boost* (pre-acceleration, section 2.4 and Figure 5.12) when CC ahead would lose
 //!   more than `uphill_drop` on an uphill at full load starting within `boost_lead_m`, and raising
 //!   the reference to `v_CC + boost` until then would not make it brake. *Boost → Cruise* once the
 //!   predicted drop is behind the truck.
 //! - In every mode the DHSC loop brakes above v_DHSC as a safety net, and the engine loop of
 //!   [`CruiseControl`] tracks the mode's reference (v_CC, the floor speed, or v_CC + boost).
+//!
+//! The look-ahead model uses the truck's parameters: resistance, engine drag in the gear the
+//! shift strategy would pick, full-load traction over all gears and the equivalent inertia (3.5).
+//! Each re-plan costs at most four runs of `preview_m / plan_ds_m` (150) steps.
 //!
 //! The controller sees only its own truck (parameters and state) and the road map.
 
@@ -74,7 +82,7 @@ impl Default for LaccConfig {
             plan_ds_m: 20.0,
             replan_s: 1.0,
             max_dip: 16.0 * KMH,
-            max_dip_braking: 12.0 * KMH,
+            max_dip_braking: 13.0 * KMH,
             peak_margin: 1.0 * KMH,
             boost: 3.0 * KMH,
             uphill_drop: 3.0 * KMH,
@@ -163,7 +171,19 @@ impl LookAheadCruiseControl {
         );
         let coast_pays = cc.brake_j > 0.0 && self.coast_pays(&coast_now);
         self.mode = match self.mode {
-            LaccMode::Coast if coast_pays || truck.v > sp.v_cc => LaccMode::Coast,
+            // Once coasting, keep coasting while the downhill ahead still brings the speed back
+            // above v_CC without an uphill first and without the engine (CC might no longer brake
+            // from the lower speed, but pulling with the engine now would only raise the peak),
+            // or while the plan still pays (holding the floor speed briefly to avoid braking).
+            LaccMode::Coast
+                if truck.v > sp.v_cc
+                    || coast_pays
+                    || (coast_now.rises_above_cc
+                        && !coast_now.climb_before_peak
+                        && !coast_now.engine_before_peak) =>
+            {
+                LaccMode::Coast
+            }
             _ => {
                 let coast_later = model.run(
                     truck.s,

@@ -271,8 +271,8 @@ fn sample_trajectory(tr: &Trajectory, t: f64) -> (f64, f64) {
 #[derive(Debug, Clone, Copy, Default)]
 struct Forces {
     traction: f64,
-    drag: f64,
-    brake: f64,
+    /// Engine drag first, then brakes.
+    retarding: f64,
 }
 
 /// The leader when it was last seen.
@@ -533,8 +533,7 @@ impl MpcFollower {
                 self.status.slack_m = qp.max_slack_m;
                 self.forces = Forces {
                     traction: qp.traction_n[0],
-                    drag: qp.engine_drag_n[0],
-                    brake: qp.brake_n[0],
+                    retarding: qp.brake_n[0],
                 };
                 self.plan = Some(Plan {
                     t0: input.t,
@@ -600,18 +599,7 @@ impl MpcFollower {
 
     fn plan_command(&self, truck: &Truck) -> Command {
         let f = self.forces;
-        let k_e = truck.k_e();
-        if f.brake > 1.0 {
-            // Engine drag plus the brakes (the drag the QP used is what coasting gives).
-            return Command {
-                engine_torque_nm: f64::NEG_INFINITY,
-                brake_force_n: f.brake,
-            };
-        }
-        Command {
-            engine_torque_nm: (f.traction - f.drag) / k_e,
-            brake_force_n: 0.0,
-        }
+        Self::force_command(truck, f.traction - f.retarding)
     }
 }
 
@@ -661,7 +649,7 @@ impl FollowerController for MpcFollower {
             Some(_) => self.safety_command(input, truck, road, leader),
         };
         self.u_prev_n = match fallback {
-            None => self.forces.traction - self.forces.drag - self.forces.brake,
+            None => self.forces.traction - self.forces.retarding,
             Some(_) => {
                 let k_e = truck.k_e();
                 let te = cmd

@@ -6,22 +6,26 @@
 //! | slot | variable | unit |
 //! |---|---|---|
 //! | 0 | traction force `Fp_k >= 0` (costs fuel) | kN |
-//! | 1 | engine drag force `Fn_k` in `[0, drag limit]` (torque between coast torque and 0: no fuel) | kN |
-//! | 2 | brake force `B_k >= 0` (retarder + service brake) | kN |
-//! | 3 | speed at the end of the interval `v_{k+1}` | m/s |
-//! | 4 | position at the end of the interval relative to now `p_{k+1}` | m |
-//! | 5 | slack of the minimum gap at `tau_{k+1}`, `e_{k+1} >= 0` | m |
+//! | 1 | retarding force `B_k >= 0`: engine drag first (torque between coast torque and 0 burns no fuel), then retarder and service brake | kN |
+//! | 2 | speed at the end of the interval `v_{k+1}` | m/s |
+//! | 3 | position error at the end of the interval `z_{k+1} = p_{k+1} - c_{k+1}` | m |
+//! | 4 | slack of the minimum gap at `tau_{k+1}`, `e_{k+1} >= 0` | m |
+//!
+//! `p` is the position relative to now and `c_k` the position that would give exactly the desired
+//! gap to the predicted leader, so the gap is `d_des - z` and the objective carries no large
+//! linear terms (a centred problem converges in fewer interior-point iterations). Engine drag and
+//! brakes are one variable because, for fuel, both just dissipate kinetic energy.
 //!
 //! Units are kN, t, m, s, so the cost is in kJ and the matrix entries stay within a few decades.
 //!
 //! Dynamics (equalities), linearised around a nominal speed profile `vbar` (the previous plan,
 //! shifted) with the road angle taken as the mean grade between the nominal positions:
 //!
-//! `m (v_{k+1} - v_k) = h_k (Fp_k - Fn_k - B_k - k_a (2 vbar_m v_m - vbar_m^2) - k_r cos a_k - k_g sin a_k)`
+//! `m (v_{k+1} - v_k) = h_k (Fp_k - B_k - k_a (2 vbar_m v_m - vbar_m^2) - k_r cos a_k - k_g sin a_k)`
 //! with `v_m = (v_k + v_{k+1}) / 2` (trapezoidal drag), and `p_{k+1} = p_k + h_k v_m`.
 //!
-//! Inequalities: force limits at the nominal speeds (`max_traction_force`, engine drag in the
-//! gear the shift strategy would pick, `max_brake_force`), `0 <= v <= v_max`, and the soft
+//! Inequalities: force limits at the nominal speeds (`max_traction_force`; engine drag in the
+//! gear the shift strategy would pick plus `max_brake_force`), `0 <= v <= v_max`, and the soft
 //! minimum gap `leader_safe_k - s0 - p_k >= d_min - e_k`.
 //!
 //! Cost (every running term weighted by its step length, so a coarse grid approximates the same
@@ -29,8 +33,8 @@
 //! - fuel: traction work `w_fuel h Fp vbar` (linear in `Fp`; the fuel map is close to
 //!   proportional to work at the operating points a truck cruises at);
 //! - braking: `w_brake h B vbar` (dissipated work) plus a small quadratic term;
-//! - gap: `w_gap h (gap - d_des)^2`;
-//! - smoothness of the net force `u = Fp - Fn - B`: `w_smooth (u_k - u_{k-1})^2 / h`, the first
+//! - gap: `w_gap h (gap - d_des)^2 = w_gap h z^2`;
+//! - smoothness of the net force `u = Fp - B`: `w_smooth (u_k - u_{k-1})^2 / h`, the first
 //!   term against the force applied last;
 //! - slack: `w_slack_lin h e + w_slack_quad h e^2`;
 //! - terminal: `w_terminal_speed (v_N - v_leader,N)^2 + w_terminal_gap (gap_N - d_des)^2`.
@@ -54,15 +58,14 @@ use crate::road::Road;
 use crate::vehicle::TruckParams;
 
 /// Number of decision variables per interval.
-const NV: usize = 6;
+const NV: usize = 5;
 const FP: usize = 0;
-const FN: usize = 1;
-const BR: usize = 2;
-const V: usize = 3;
-const P: usize = 4;
-const E: usize = 5;
+const BR: usize = 1;
+const V: usize = 2;
+const Z: usize = 3;
+const E: usize = 4;
 /// Inequality rows per interval.
-const NI: usize = 10;
+const NI: usize = 8;
 
 /// Weights of the cost (units: kJ per unit of the penalised quantity, see the module docs).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -79,7 +82,7 @@ pub struct MpcWeights {
     pub gap: f64,
     /// Net force rate [kJ s / kN^2].
     pub smooth: f64,
-    /// Tiny quadratic on traction and engine drag [kJ / (kN^2 s)] for a unique optimum.
+    /// Tiny quadratic on traction [kJ / (kN^2 s)] for a unique optimum.
     pub regularisation: f64,
     /// Minimum-gap slack, linear [kJ / (m s)] and quadratic [kJ / (m^2 s)]: far above any fuel gain.
     pub slack_lin: f64,
@@ -253,7 +256,7 @@ pub struct QpPlan {
     /// Gap to the predicted leader [m].
     pub gap: Vec<f64>,
     pub traction_n: Vec<f64>,
-    pub engine_drag_n: Vec<f64>,
+    /// Retarding force: engine drag first, then retarder and service brake [N].
     pub brake_n: Vec<f64>,
     /// Largest minimum-gap slack used [m].
     pub max_slack_m: f64,
@@ -358,7 +361,7 @@ struct Stage {
     const_force: f64,
     vbar: f64,
     f_max: f64,
-    drag_max: f64,
+    /// Engine drag plus brakes [kN].
     b_max: f64,
 }
 
@@ -402,7 +405,7 @@ impl MpcQp {
     fn clarabel_settings(&self) -> DefaultSettings<f64> {
         let tol = self.settings.tolerance;
         DefaultSettingsBuilder::default()
-            .verbose(false)
+            .verbose(std::env::var_os("MPC_QP_VERBOSE").is_some())
             .presolve_enable(false)
             .max_iter(self.settings.max_iter)
             .tol_gap_abs(tol)
@@ -466,8 +469,9 @@ impl MpcQp {
                     - static_scale * (p.k_r() * cos_a + p.k_g() * sin_a) / 1000.0,
                 vbar,
                 f_max: p.max_traction_force(vbar) / 1000.0,
-                drag_max: (-p.k_e(gear) * p.coast_torque(vbar, gear)).max(0.0) / 1000.0,
-                b_max: p.max_brake_force(vbar) / 1000.0,
+                b_max: ((-p.k_e(gear) * p.coast_torque(vbar, gear)).max(0.0)
+                    + p.max_brake_force(vbar))
+                    / 1000.0,
             });
             s = s_next;
         }
@@ -488,6 +492,12 @@ impl MpcQp {
         let d_des = self.settings.desired_gap_m;
         let d_min = self.settings.min_gap_m;
         let v0 = inst.v0.max(0.0);
+        // Target positions c_k (relative to now) for the desired gap.
+        let c: Vec<f64> = og
+            .leader_rear_s
+            .iter()
+            .map(|&rear| rear - inst.s0 - d_des)
+            .collect();
         for k in 0..n {
             let h = g.h[k];
             let sg = &st[k];
@@ -497,18 +507,18 @@ impl MpcQp {
             let c_cur = -sg.m + h * sg.ka_vbar;
             a.push(r_v, x(k, V), c_next);
             a.push(r_v, x(k, FP), -h);
-            a.push(r_v, x(k, FN), h);
             a.push(r_v, x(k, BR), h);
             b[r_v] = h * sg.const_force;
-            a.push(r_p, x(k, P), 1.0);
+            // z_{k+1} - z_k - h/2 (v_k + v_{k+1}) = -(c_{k+1} - c_k), with z_0 = -c_0.
+            a.push(r_p, x(k, Z), 1.0);
             a.push(r_p, x(k, V), -0.5 * h);
-            b[r_p] = 0.0;
+            b[r_p] = -(c[k + 1] - c[k]);
             if k == 0 {
                 b[r_v] -= c_cur * v0;
-                b[r_p] += 0.5 * h * v0;
+                b[r_p] += 0.5 * h * v0 - c[0];
             } else {
                 a.push(r_v, x(k - 1, V), c_cur);
-                a.push(r_p, x(k - 1, P), -1.0);
+                a.push(r_p, x(k - 1, Z), -1.0);
                 a.push(r_p, x(k - 1, V), -0.5 * h);
             }
             // --- Inequalities (A x <= b).
@@ -518,8 +528,6 @@ impl MpcQp {
             let bounds = [
                 (FP, 1.0, sg.f_max),
                 (FP, -1.0, 0.0),
-                (FN, 1.0, sg.drag_max),
-                (FN, -1.0, 0.0),
                 (BR, 1.0, sg.b_max),
                 (BR, -1.0, 0.0),
                 (E, -1.0, 0.0),
@@ -528,37 +536,33 @@ impl MpcQp {
                 a.push(r + i, x(k, slot), coef);
                 b[r + i] = bound;
             }
-            // Minimum gap: p - e <= safe - s0 - d_min.
-            a.push(r + 7, x(k, P), 1.0);
-            a.push(r + 7, x(k, E), -1.0);
-            b[r + 7] = og.leader_safe_s[k + 1] - inst.s0 - d_min;
-            a.push(r + 8, x(k, V), -1.0);
-            b[r + 8] = 0.0;
-            a.push(r + 9, x(k, V), 1.0);
-            b[r + 9] = v_cap;
+            // Minimum gap: p - e <= safe - s0 - d_min with p = z + c.
+            a.push(r + 5, x(k, Z), 1.0);
+            a.push(r + 5, x(k, E), -1.0);
+            b[r + 5] = og.leader_safe_s[k + 1] - inst.s0 - d_min - c[k + 1];
+            a.push(r + 6, x(k, V), -1.0);
+            b[r + 6] = 0.0;
+            a.push(r + 7, x(k, V), 1.0);
+            b[r + 7] = v_cap;
 
             // --- Cost.
             q[x(k, FP)] += w.fuel * h * sg.vbar;
             q[x(k, BR)] += w.brake * h * sg.vbar;
             p.push_sym(x(k, FP), x(k, FP), 2.0 * w.regularisation * h);
-            p.push_sym(x(k, FN), x(k, FN), 2.0 * w.regularisation * h);
             p.push_sym(x(k, BR), x(k, BR), 2.0 * w.brake_quad * h);
-            // Gap: (p - c)^2 with c = leader_rear - s0 - d_des.
-            let c = og.leader_rear_s[k + 1] - inst.s0 - d_des;
             let mut wg = w.gap * h;
             let mut wv = 0.0;
             if k + 1 == n {
                 wg += w.terminal_gap;
                 wv = w.terminal_speed;
             }
-            p.push_sym(x(k, P), x(k, P), 2.0 * wg);
-            q[x(k, P)] += -2.0 * wg * c;
+            p.push_sym(x(k, Z), x(k, Z), 2.0 * wg);
             p.push_sym(x(k, V), x(k, V), 2.0 * wv);
             q[x(k, V)] += -2.0 * wv * og.leader_v[k + 1];
             q[x(k, E)] += w.slack_lin * h;
             p.push_sym(x(k, E), x(k, E), 2.0 * w.slack_quad * h);
-            // Smoothness of the net force u = Fp - Fn - B.
-            let net = [(FP, 1.0), (FN, -1.0), (BR, -1.0)];
+            // Smoothness of the net force u = Fp - B.
+            let net = [(FP, 1.0), (BR, -1.0)];
             if k == 0 {
                 let ws = w.smooth / h;
                 let u_prev = inst.u_prev_n / 1000.0;
@@ -570,13 +574,12 @@ impl MpcQp {
                 }
             } else {
                 let ws = w.smooth / (0.5 * (g.h[k - 1] + h));
-                let mut terms: Vec<(usize, f64)> = Vec::with_capacity(6);
-                for &(s, c) in &net {
-                    terms.push((x(k - 1, s), -c));
-                }
-                for &(s, c) in &net {
-                    terms.push((x(k, s), c));
-                }
+                let terms = [
+                    (x(k - 1, FP), -1.0),
+                    (x(k - 1, BR), 1.0),
+                    (x(k, FP), 1.0),
+                    (x(k, BR), -1.0),
+                ];
                 for (i, &(vi, ci)) in terms.iter().enumerate() {
                     for &(vj, cj) in &terms[i..] {
                         p.push_sym(vi, vj, 2.0 * ws * ci * cj);
@@ -672,7 +675,6 @@ impl MpcQp {
             p: Vec::with_capacity(n + 1),
             gap: Vec::with_capacity(n + 1),
             traction_n: Vec::with_capacity(n),
-            engine_drag_n: Vec::with_capacity(n),
             brake_n: Vec::with_capacity(n),
             max_slack_m: 0.0,
         };
@@ -682,11 +684,11 @@ impl MpcQp {
         for k in 0..n {
             let at = |slot: usize| x.get(NV * k + slot).copied().unwrap_or(0.0);
             plan.traction_n.push(at(FP).max(0.0) * 1000.0);
-            plan.engine_drag_n.push(at(FN).max(0.0) * 1000.0);
             plan.brake_n.push(at(BR).max(0.0) * 1000.0);
             plan.v.push(at(V));
-            plan.p.push(at(P));
-            plan.gap.push(og.leader_rear_s[k + 1] - inst.s0 - at(P));
+            let pos = at(Z) + og.leader_rear_s[k + 1] - inst.s0 - self.settings.desired_gap_m;
+            plan.p.push(pos);
+            plan.gap.push(self.settings.desired_gap_m - at(Z));
             plan.max_slack_m = plan.max_slack_m.max(at(E));
         }
         plan

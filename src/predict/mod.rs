@@ -6,6 +6,7 @@
 //! enough to be trusted it falls back to constant speed.
 
 pub mod arx;
+pub mod auto;
 pub mod constant;
 pub mod perfect;
 pub mod switched_arx;
@@ -19,6 +20,7 @@ use crate::road::Road;
 pub use constant::ConstantSpeed;
 pub use perfect::PerfectInformation;
 pub use arx::ArxPredictor;
+pub use auto::AutoPredictor;
 pub use switched_arx::SwitchedArx;
 pub use switched_greybox::SwitchedGreybox;
 

@@ -22,7 +22,7 @@
 use super::arx::{arx_step, history, integrate};
 use super::{ConstantSpeed, Estimates, Horizon, Observation, Predictor, RoadMap, Trajectory};
 use crate::sysid::peaks::moving_average;
-use crate::sysid::{Arx, ArxOrders, UniformSamples};
+use crate::sysid::{Arx, ArxOrders, NormalEquations, UniformSamples};
 
 /// Level-road angle bounds from eq. (5.3) with Tables 5.1 / 5.2 of the thesis [rad].
 pub const ALPHA_DOWN: f64 = -0.0106;
@@ -58,6 +58,26 @@ pub struct SwitchedArxConfig {
     /// deviation about it, instead of the plain mean/std: level road right after a hill (speed
     /// still recovering or coasting down from v_DHSC) biases the mean and inflates the std.
     pub robust_set_speed: bool,
+    /// Choose the threshold angles by least free-run simulation error of the sub-models on the
+    /// stored data (a grid over the angles outside the level interval) instead of averaging the
+    /// angles at the speed crossings, which come late and so at steeper road (biased outwards).
+    pub threshold_search: bool,
+    /// Sub-model structure, see [`Structure`].
+    pub structure: Structure,
+}
+
+/// How the uphill and downhill ARX models are combined.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Structure {
+    /// As in the thesis (5.2.3-5.2.4): two models on clipped data, outputs added to v_CC.
+    Additive,
+    /// One speed-offset state driven by the uphill model while below v_CC and by the downhill
+    /// model while above it (an ARX(4,4,1) with an intercept each, fitted only on the samples
+    /// where that regime is active, with the signed road angle as input), clamped at 0 and
+    /// v_DHSC. This follows the physics: at full load (or coasting) the deviation rate is affine
+    /// in the angle, also while recovering after the hill, and the controller saturates it at
+    /// the set speed. The thresholds then follow from the intercepts.
+    SignedState,
 }
 
 impl Default for SwitchedArxConfig {
@@ -75,6 +95,8 @@ impl Default for SwitchedArxConfig {
             input: InputTransform::Excess,
             dhsc_state: true,
             robust_set_speed: true,
+            threshold_search: true,
+            structure: Structure::SignedState,
         }
     }
 }
@@ -86,6 +108,8 @@ impl SwitchedArxConfig {
             input: InputTransform::Thesis,
             dhsc_state: false,
             robust_set_speed: false,
+            threshold_search: false,
+            structure: Structure::Additive,
             ..Default::default()
         }
     }
@@ -104,6 +128,16 @@ pub struct SwitchedArxModel {
     pub n_up: usize,
     pub down: Option<Arx>,
     pub up: Option<Arx>,
+    /// Signed-state structure: regime models with their intercepts.
+    pub signed: Option<SignedModels>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct SignedModels {
+    pub down: Arx,
+    pub down_intercept: f64,
+    pub up: Arx,
+    pub up_intercept: f64,
 }
 
 #[derive(Debug, Clone)]
@@ -175,7 +209,15 @@ impl SwitchedArx {
             return;
         }
         let (v_cc, sigma_cc) = if c.robust_set_speed {
-            let mode = smoothed_mode(&level, 0.02, 0.1);
+            // The smoothed speed: less noise mixes the tail of deviations into the mode.
+            let vs = moving_average(&v, c.smooth_half);
+            level = vs
+                .iter()
+                .zip(&alpha)
+                .filter(|(_, &a)| a > c.alpha_down && a < c.alpha_up)
+                .map(|(v, _)| *v)
+                .collect();
+            let mode = smoothed_mode(&level, 0.01, 0.05);
             for x in level.iter_mut() {
                 *x = (*x - mode).abs();
             }
@@ -218,8 +260,25 @@ impl SwitchedArx {
         let old = self.model.take();
         let alpha_d = mean(&down_angles).or(old.as_ref().and_then(|m| m.alpha_d));
         let alpha_u = mean(&up_angles).or(old.as_ref().and_then(|m| m.alpha_u));
-        // 5.2.2: v_DHSC as the largest (smoothed) speed seen.
-        let v_dhsc = vs.iter().copied().fold(v_cc, f64::max);
+        // 5.2.2: v_DHSC as the largest (smoothed) speed seen, or (robust) as the plateau the
+        // brake loop holds: the mode of the upper half of the excursions when one is held for
+        // long (the max is the onset overshoot plus noise).
+        let v_max = vs.iter().copied().fold(v_cc, f64::max);
+        let mut v_dhsc = v_max;
+        if c.robust_set_speed && v_max > v_cc + c.k_sigma * sigma_cc {
+            let top: Vec<f64> = vs
+                .iter()
+                .copied()
+                .filter(|&x| x > v_cc + 0.5 * (v_max - v_cc))
+                .collect();
+            if top.len() >= 20 {
+                let mode = smoothed_mode(&top, 0.01, 0.05);
+                let held = top.iter().filter(|&&x| (x - mode).abs() < 0.1).count();
+                if held >= 20 {
+                    v_dhsc = mode;
+                }
+            }
+        }
         let segs = self.store.segments();
         let fit = |target: &dyn Fn(f64) -> f64, input: &dyn Fn(f64) -> f64| -> Option<Arx> {
             let y: Vec<f64> = v.iter().map(|&x| target(x - v_cc)).collect();
@@ -228,8 +287,79 @@ impl SwitchedArx {
                 segs.iter().map(|r| (&y[r.clone()], &u[r.clone()])).collect();
             Arx::fit_segments(c.orders, &data).ok().filter(Arx::is_stable)
         };
-        let down = alpha_d.and_then(|ad| fit(&|d| d.max(0.0), &|a| self.down_input(a, ad)));
-        let up = alpha_u.and_then(|au| fit(&|d| d.min(0.0), &|a| self.up_input(a, au)));
+        let signed = match c.structure {
+            Structure::Additive => None,
+            Structure::SignedState => fit_signed(c.orders, &v, &vs, &alpha, &segs, v_cc, sigma_cc, v_dhsc)
+                .filter(|_| !down_angles.is_empty() && !up_angles.is_empty())
+                .or_else(|| old.as_ref().and_then(|m| m.signed.clone())),
+        };
+        let (mut alpha_d, mut alpha_u) = (alpha_d, alpha_u);
+        let (down, up);
+        if c.structure == Structure::SignedState {
+            // The regime models carry the thresholds; the additive ones are not needed.
+            down = None;
+            up = None;
+        } else if c.threshold_search {
+            let sim_err = |m: &Arx, target: &dyn Fn(f64) -> f64, input: &dyn Fn(f64) -> f64, lo: f64, hi: f64| {
+                let mut err = 0.0;
+                for r in &segs {
+                    let u: Vec<f64> = alpha[r.clone()].iter().map(|&a| input(a)).collect();
+                    let y = simulate_clipped(m, &u, lo, hi);
+                    err += y
+                        .iter()
+                        .zip(&v[r.clone()])
+                        .map(|(p, &x)| (p - target(x - v_cc)).powi(2))
+                        .sum::<f64>();
+                }
+                err
+            };
+            let span = v_dhsc - v_cc;
+            let grid = |from: f64, to: f64| {
+                let n = ((to - from).abs() / 0.001).round() as usize;
+                (0..=n).map(move |k| from + (to - from) * k as f64 / n.max(1) as f64)
+            };
+            let mut best_down: Option<(f64, f64, Arx)> = None;
+            if !down_angles.is_empty() {
+                for ad in grid(c.alpha_down, -0.05) {
+                    let input = |a: f64| self.down_input(a, ad);
+                    if alpha.iter().filter(|&&a| a < ad).count() < 10 {
+                        break;
+                    }
+                    if let Some(m) = fit(&|d| d.max(0.0), &input) {
+                        let e = sim_err(&m, &|d| d.max(0.0), &input, 0.0, span);
+                        if best_down.as_ref().map_or(true, |b| e < b.0) {
+                            best_down = Some((e, ad, m));
+                        }
+                    }
+                }
+            }
+            let mut best_up: Option<(f64, f64, Arx)> = None;
+            if !up_angles.is_empty() {
+                for au in grid(c.alpha_up, 0.06) {
+                    let input = |a: f64| self.up_input(a, au);
+                    if alpha.iter().filter(|&&a| a > au).count() < 10 {
+                        break;
+                    }
+                    if let Some(m) = fit(&|d| d.min(0.0), &input) {
+                        let e = sim_err(&m, &|d| d.min(0.0), &input, f64::NEG_INFINITY, 0.0);
+                        if best_up.as_ref().map_or(true, |b| e < b.0) {
+                            best_up = Some((e, au, m));
+                        }
+                    }
+                }
+            }
+            down = best_down.map(|(_, ad, m)| {
+                alpha_d = Some(ad);
+                m
+            });
+            up = best_up.map(|(_, au, m)| {
+                alpha_u = Some(au);
+                m
+            });
+        } else {
+            down = alpha_d.and_then(|ad| fit(&|d| d.max(0.0), &|a| self.down_input(a, ad)));
+            up = alpha_u.and_then(|au| fit(&|d| d.min(0.0), &|a| self.up_input(a, au)));
+        }
         // Keep a previously fitted sub-model when the new fit failed (e.g. became unstable).
         let keep = |new: Option<Arx>, old: Option<Arx>| new.or(old);
         self.model = Some(SwitchedArxModel {
@@ -242,8 +372,144 @@ impl SwitchedArx {
             n_up: up_angles.len(),
             down: keep(down, old.as_ref().and_then(|m| m.down.clone())),
             up: keep(up, old.as_ref().and_then(|m| m.up.clone())),
+            signed,
         });
     }
+}
+
+impl SwitchedArx {
+    fn predict_signed(
+        &self,
+        obs: &Observation,
+        m: &SwitchedArxModel,
+        sm: &SignedModels,
+        horizon: &Horizon,
+    ) -> Trajectory {
+        let road = &self.road;
+        let o = self.config.orders;
+        let ny = o.output_lags().max(1);
+        let nu = o.input_lags().max(1);
+        let now_t = (obs.t / self.config.dt).round() * self.config.dt;
+        let mut y: Vec<f64> = std::iter::once(obs.v)
+            .chain(history(&self.store, ny, now_t, obs.v, |x| x.v))
+            .take(ny)
+            .map(|v| v - m.v_cc)
+            .collect();
+        let mut u: Vec<f64> = std::iter::once(obs.s)
+            .chain(history(&self.store, nu, now_t, obs.s, |x| x.s))
+            .take(nu)
+            .map(|s| road.angle(s))
+            .collect();
+        let span = (m.v_dhsc - m.v_cc).max(0.0);
+        // Offsets within the noise band count as "at the set speed".
+        let band = m.sigma_cc;
+        integrate(obs.t, obs.s, obs.v, self.config.dt, horizon, |s_prev, k| {
+            if k > 1 {
+                u.insert(0, road.angle(s_prev));
+                u.truncate(nu);
+            }
+            let prev = y[0];
+            let d = sm.down.step(&y, f64::NAN, &u) + sm.down_intercept;
+            let w = sm.up.step(&y, f64::NAN, &u) + sm.up_intercept;
+            let next = if prev > band {
+                d.clamp(0.0, span)
+            } else if prev < -band {
+                w.min(0.0)
+            } else if d > band {
+                d.min(span)
+            } else if w < -band {
+                w
+            } else {
+                // Held at the set speed: relax the noisy start offset to zero.
+                0.0
+            };
+            y.insert(0, next);
+            y.truncate(ny);
+            m.v_cc + next
+        })
+    }
+}
+
+/// Fits the two regime models of [`Structure::SignedState`]: rows where the smoothed offset is
+/// clearly below (uphill regime) or above (downhill regime, excluding the v_DHSC plateau) zero.
+#[allow(clippy::too_many_arguments)]
+fn fit_signed(
+    orders: ArxOrders,
+    v: &[f64],
+    vs: &[f64],
+    alpha: &[f64],
+    segs: &[std::ops::Range<usize>],
+    v_cc: f64,
+    sigma_cc: f64,
+    v_dhsc: f64,
+) -> Option<SignedModels> {
+    let n = orders.unknowns() + 1;
+    let mut down = NormalEquations::new(n);
+    let mut up = NormalEquations::new(n);
+    let act = (2.0 * sigma_cc).max(0.05);
+    let mut row = vec![0.0; n];
+    for r in segs {
+        for i in (r.start + orders.warmup())..r.end {
+            let off = vs[i] - v_cc;
+            let is_down = off > act && vs[i] < v_dhsc - act;
+            let is_up = off < -act;
+            if !(is_down || is_up) {
+                continue;
+            }
+            for k in 0..orders.na {
+                row[k] = -(v[i - 1 - k] - v_cc);
+            }
+            for j in 0..orders.nb {
+                row[orders.na + j] = alpha[i - orders.nk - j];
+            }
+            row[n - 1] = 1.0;
+            let target = v[i] - v_cc;
+            if is_down {
+                down.add(&row, target);
+            } else {
+                up.add(&row, target);
+            }
+        }
+    }
+    let solve = |ne: &NormalEquations| -> Option<(Arx, f64)> {
+        if ne.rows() < 3 * n {
+            return None;
+        }
+        let th = ne.solve().ok()?;
+        let m = Arx {
+            orders,
+            a: th.iter().take(orders.na).copied().collect(),
+            b: th.iter().skip(orders.na).take(orders.nb).copied().collect(),
+        };
+        m.is_stable().then_some((m, th[n - 1]))
+    };
+    let (down, down_intercept) = solve(&down)?;
+    let (up, up_intercept) = solve(&up)?;
+    Some(SignedModels {
+        down,
+        down_intercept,
+        up,
+        up_intercept,
+    })
+}
+
+/// Free-run simulation of a sub-model from rest with its output clipped to [lo, hi] and fed back.
+fn simulate_clipped(m: &Arx, u: &[f64], lo: f64, hi: f64) -> Vec<f64> {
+    let o = m.orders;
+    let (ny, nu) = (o.output_lags().max(1), o.input_lags().max(1));
+    let mut y_hist = vec![0.0; ny];
+    let mut u_hist = vec![0.0; nu];
+    let mut out = Vec::with_capacity(u.len());
+    for (n, &un) in u.iter().enumerate() {
+        let y = if n == 0 { 0.0 } else { arx_step(m, &mut y_hist, &u_hist).clamp(lo, hi) };
+        if n > 0 {
+            y_hist[0] = y;
+        }
+        out.push(y);
+        u_hist.insert(0, un);
+        u_hist.truncate(nu);
+    }
+    out
 }
 
 /// Mode of a sample: histogram with bins of `bin` [m/s] smoothed by a Gaussian kernel of std
@@ -310,6 +576,9 @@ impl Predictor for SwitchedArx {
         let Some(m) = self.model.as_ref().filter(|_| self.is_trained()) else {
             return ConstantSpeed::from_observation(&obs, horizon);
         };
+        if let Some(sm) = &m.signed {
+            return self.predict_signed(&obs, m, sm, horizon);
+        }
         let (Some(down), Some(up), Some(ad), Some(au)) = (&m.down, &m.up, m.alpha_d, m.alpha_u)
         else {
             return ConstantSpeed::from_observation(&obs, horizon);
@@ -363,9 +632,10 @@ impl Predictor for SwitchedArx {
     }
 
     fn is_trained(&self) -> bool {
-        self.model
-            .as_ref()
-            .is_some_and(|m| m.down.is_some() && m.up.is_some())
+        self.model.as_ref().is_some_and(|m| match self.config.structure {
+            Structure::Additive => m.down.is_some() && m.up.is_some(),
+            Structure::SignedState => m.signed.is_some(),
+        })
     }
 
     fn estimates(&self) -> Estimates {

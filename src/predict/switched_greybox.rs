@@ -237,13 +237,20 @@ pub struct GreyboxModel {
     pub coast: Option<ModeModel>,
     pub drive: Option<ModeModel>,
     pub rule: StartRule,
+    /// Deepest coasting dip observed below v_CC: the leader's floor while coasting [m/s].
+    pub max_dip: f64,
+    /// Longest observed time from coasting start to the dip [s].
+    pub max_lead_s: f64,
 }
 
 /// The start rule in use with its learned parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum StartRule {
     Symmetric,
-    PeakTarget { v_peak: f64 },
+    /// `max_dip`: the deepest dip observed (the leader's floor speed below v_CC) [m/s].
+    /// `skip_deep`: a downhill that would need a deeper dip is taken without coasting (braking is
+    /// unavoidable there), instead of with the deepest dip.
+    PeakTarget { v_peak: f64, max_dip: f64, skip_deep: bool },
     AffineStartTime { c: [f64; 3] },
     None,
 }
@@ -564,6 +571,12 @@ impl SwitchedGreybox {
             coast,
             drive,
             rule: StartRule::Symmetric,
+            max_dip: self
+                .events
+                .iter()
+                .map(|e| e.dip)
+                .fold(v_dhsc - v_cc, f64::max),
+            max_lead_s: self.events.iter().map(|e| e.lead_s).fold(0.0, f64::max),
         };
         model.rule = self.choose_rule(&model);
         self.model = Some(model);
@@ -577,23 +590,30 @@ impl SwitchedGreybox {
             .filter(|e| e.dip > m.band)
             .map(|e| e.peak)
             .collect();
-        let peak_rule = || {
-            if peaks.is_empty() {
-                StartRule::PeakTarget {
-                    v_peak: m.v_dhsc - m.band,
-                }
+        let max_dip = self
+            .events
+            .iter()
+            .map(|e| e.dip)
+            .fold(m.v_dhsc - m.v_cc, f64::max);
+        let peak_rule = |skip_deep: bool| {
+            let v_peak = if peaks.is_empty() {
+                m.v_dhsc - m.band
             } else {
                 let mut p = peaks.clone();
                 p.sort_by(f64::total_cmp);
-                StartRule::PeakTarget {
-                    v_peak: p[p.len() / 2].min(m.v_dhsc),
-                }
+                p[p.len() / 2].min(m.v_dhsc)
+            };
+            StartRule::PeakTarget {
+                v_peak,
+                max_dip,
+                skip_deep,
             }
         };
         let affine_rule = || -> Option<StartRule> {
             let dips: Vec<&DownhillEvent> =
                 self.events.iter().filter(|e| e.dip > m.band).collect();
-            if dips.len() < 4 {
+            // Three coefficients from few profiles overfit (the thesis found it too crude).
+            if dips.len() < 8 {
                 return None;
             }
             let mut a = Matrix3::zeros();
@@ -611,7 +631,7 @@ impl SwitchedGreybox {
         match self.config.start_model {
             StartModel::Symmetric => StartRule::Symmetric,
             StartModel::None => StartRule::None,
-            StartModel::PeakTarget => peak_rule(),
+            StartModel::PeakTarget => peak_rule(true),
             StartModel::AffineStartTime => affine_rule().unwrap_or(StartRule::Symmetric),
             StartModel::Learned => {
                 let Some(coast) = m.coast else {
@@ -620,7 +640,12 @@ impl SwitchedGreybox {
                 if self.events.is_empty() {
                     return StartRule::Symmetric;
                 }
-                let mut candidates = vec![StartRule::Symmetric, peak_rule(), StartRule::None];
+                let mut candidates = vec![
+                    StartRule::Symmetric,
+                    peak_rule(true),
+                    peak_rule(false),
+                    StartRule::None,
+                ];
                 if let Some(r) = affine_rule() {
                     candidates.push(r);
                 }
@@ -721,7 +746,8 @@ impl SwitchedGreybox {
                         let mut ks = k;
                         match m.rule {
                             StartRule::AffineStartTime { c } => {
-                                let lead = (c[0] * slope + c[1] * height + c[2]).max(0.0);
+                                let lead = (c[0] * slope + c[1] * height + c[2])
+                                    .clamp(0.0, m.max_lead_s);
                                 let cells = (lead * (m.v_cc - 0.5 * dip) / ds) as usize;
                                 ks = k.saturating_sub(cells).max(prev_end);
                             }
@@ -733,8 +759,9 @@ impl SwitchedGreybox {
                             }
                         }
                         windows.push((ks, kp));
+                        // Coasting for the next downhill may not start before this peak.
+                        prev_end = kp;
                     }
-                    prev_end = j.max(kp);
                     k = j.max(k + 1);
                     e = vcc2;
                     continue;
@@ -765,7 +792,9 @@ impl SwitchedGreybox {
             let ac = coast.accel(angle(k), v);
             let down = e + 2.0 * ac * step;
             let mut e_next = if forced {
-                down
+                // The engine holds the floor speed while coasting.
+                let floor = (m.v_cc - m.max_dip).max(1.0);
+                down.max(floor * floor).min(e.max(down))
             } else {
                 let up = e + 2.0 * a_max(k, v) * step;
                 vcc2.clamp(down.min(up), up.max(down))
@@ -827,19 +856,28 @@ fn predicted_dip(
             // (vcc + d)^2 - (vcc - d)^2 = 2 gain, the peak capped at v_DHSC.
             (gain / (2.0 * m.v_cc)).min(m.v_dhsc - m.v_cc)
         }
-        StartRule::PeakTarget { v_peak } => {
+        StartRule::PeakTarget {
+            v_peak,
+            max_dip,
+            skip_deep,
+        } => {
             if free_peak <= m.v_dhsc + 1e-9 {
                 0.0
             } else {
                 let vd2 = v_peak * v_peak - 2.0 * gain;
-                (m.v_cc - vd2.max(1.0).sqrt()).max(0.0)
+                let dip = (m.v_cc - vd2.max(1.0).sqrt()).max(0.0);
+                if dip > max_dip + 0.1 && skip_deep {
+                    0.0
+                } else {
+                    dip.min(max_dip)
+                }
             }
         }
         StartRule::AffineStartTime { c } => {
             // Coasting for the predicted lead time on the slope before the dip.
-            let lead = (c[0] * slope + c[1] * height + c[2]).max(0.0);
+            let lead = (c[0] * slope + c[1] * height + c[2]).clamp(0.0, m.max_lead_s);
             let a_level = coast.accel(0.0, m.v_cc).min(0.0);
-            (-a_level * lead).min(m.v_dhsc - m.v_cc + 2.0)
+            (-a_level * lead).min(m.max_dip)
         }
     }
 }
@@ -893,12 +931,15 @@ impl Predictor for SwitchedGreybox {
         // The set-speed histogram counts steady speeds on level road only: a long climb at full
         // power also gives a steady speed (the crawl speed), and LACC leaves v_CC often.
         let n = self.history.len();
-        if n >= 11 {
-            let j = n - 6;
+        // Steady: the 10 s means before and after differ by less than about 3 noise sigmas of
+        // that difference, which slow LACC coasting (a few cm/s^2) exceeds.
+        if n >= 21 {
+            let j = n - 11;
             let mean = |a: usize, b: usize| {
                 (a..b).map(|i| self.history[i].v).sum::<f64>() / (b - a) as f64
             };
-            let steady = (mean(j + 1, n) - mean(j - 5, j)).abs() < 0.2;
+            let tol = (3.0 * self.noise_std * (0.2f64).sqrt()).max(0.05);
+            let steady = (mean(j + 1, n) - mean(j - 10, j)).abs() < tol;
             let q = self.history[j];
             if steady && (LEVEL_ANGLE.0..LEVEL_ANGLE.1).contains(&q.alpha) {
                 add_to_histogram(&mut self.histogram, q.v);

@@ -94,6 +94,9 @@ pub enum TypeControl {
         standstill_gap_m: f64,
         #[serde(default = "default_v_cc")]
         free_speed_kmh: f64,
+        /// Downhill speed limit: above it the follower brakes even to close a gap.
+        #[serde(default = "default_v_dhsc")]
+        max_speed_kmh: f64,
     },
     /// The predictor + MPC follower (leadpredict::mpc); `mpc` holds its settings.
     Mpc {
@@ -170,10 +173,17 @@ impl TypeControl {
                 time_gap_s,
                 standstill_gap_m,
                 free_speed_kmh,
+                max_speed_kmh,
             } => {
                 positive("time_gap_s", time_gap_s)?;
                 positive("standstill_gap_m", standstill_gap_m)?;
-                positive("free_speed_kmh", free_speed_kmh)
+                positive("free_speed_kmh", free_speed_kmh)?;
+                if max_speed_kmh < free_speed_kmh {
+                    return Err(format!(
+                        "max_speed_kmh = {max_speed_kmh} must not be below free_speed_kmh = {free_speed_kmh}"
+                    ));
+                }
+                Ok(())
             }
             TypeControl::Mpc { free_speed_kmh, .. } => positive("free_speed_kmh", free_speed_kmh),
         }

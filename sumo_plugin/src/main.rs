@@ -30,6 +30,9 @@ enum Cmd {
         /// Also write SUMO's tripinfo output (with HBEFA4 emissions per vehicle).
         #[arg(long)]
         tripinfo: bool,
+        /// Write a per-step trace of every controlled truck to DIR/trace.csv.
+        #[arg(long)]
+        trace: bool,
     },
 }
 
@@ -40,6 +43,7 @@ fn run() -> anyhow::Result<()> {
             out,
             end,
             tripinfo,
+            trace,
         } => {
             let mut cfg = Config::from_file(&config)?;
             if end.is_some() {
@@ -53,6 +57,9 @@ fn run() -> anyhow::Result<()> {
                 "--collision-output".into(),
                 collision_file.to_string_lossy().into_owned(),
             ];
+            if trace {
+                runner.trace = Some(out.join("trace.csv"));
+            }
             if tripinfo {
                 runner.extra_sumo_args.extend([
                     "--tripinfo-output".into(),

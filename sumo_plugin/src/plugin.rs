@@ -52,19 +52,23 @@ pub type FollowerFactory = Box<
     dyn Fn(&str, &TypeControl, &Arc<Road>, &TruckParams) -> Result<Box<dyn FollowerController>, String>,
 >;
 
-/// The gap-law ACC with a constant-time-gap spacing policy.
+/// The gap-law ACC with a constant-time-gap spacing policy, and a speed cap (a truck does not
+/// speed up beyond its downhill limit to close a gap).
 pub struct TimeGapAcc {
     pub acc: GapAcc,
     pub time_gap_s: f64,
     pub standstill_gap_m: f64,
+    /// Speed above which the truck brakes whatever the gap [m/s].
+    pub max_speed: f64,
 }
 
 impl TimeGapAcc {
-    pub fn new(time_gap_s: f64, standstill_gap_m: f64, free_speed: f64) -> Self {
+    pub fn new(time_gap_s: f64, standstill_gap_m: f64, free_speed: f64, max_speed: f64) -> Self {
         TimeGapAcc {
             acc: GapAcc::new(standstill_gap_m, free_speed),
             time_gap_s,
             standstill_gap_m,
+            max_speed,
         }
     }
 }
@@ -76,7 +80,17 @@ impl FollowerController for TimeGapAcc {
 
     fn command(&mut self, input: &FollowerInput, truck: &Truck, road: &Road, dt: f64) -> Command {
         self.acc.desired_gap_m = self.standstill_gap_m + self.time_gap_s * input.gps.speed_mps;
-        self.acc.command(input, truck, road, dt)
+        let follow = self.acc.command(input, truck, road, dt);
+        let v = input.gps.speed_mps;
+        if v < self.max_speed - 0.5 {
+            return follow;
+        }
+        let cap = accel_command(truck, road.angle(input.gps.position_m), 0.5 * (self.max_speed - v));
+        if net_force(truck, &cap) < net_force(truck, &follow) {
+            cap
+        } else {
+            follow
+        }
     }
 }
 
@@ -92,10 +106,12 @@ pub fn default_follower(
             time_gap_s,
             standstill_gap_m,
             free_speed_kmh,
+            max_speed_kmh,
         } => Ok(Box::new(TimeGapAcc::new(
             time_gap_s,
             standstill_gap_m,
             free_speed_kmh / 3.6,
+            max_speed_kmh / 3.6,
         ))),
         TypeControl::Mpc { .. } => Err(format!(
             "[types.{vtype}]: controller = \"mpc\" needs the MPC follower (leadpredict::mpc), which has no \
@@ -286,6 +302,26 @@ pub struct Runner {
     follower_factory: FollowerFactory,
     /// Extra SUMO options (e.g. output files), appended after the config's.
     pub extra_sumo_args: Vec<String>,
+    /// Per-step trace of every controlled truck (CSV), if set.
+    pub trace: Option<PathBuf>,
+}
+
+#[derive(Serialize)]
+struct TraceRow<'a> {
+    t: f64,
+    id: &'a str,
+    s_m: f64,
+    v_mps: f64,
+    v_asked_mps: f64,
+    gear: usize,
+    grade: f64,
+    leader: &'a str,
+    gap_m: Option<f64>,
+    v_leader_mps: Option<f64>,
+    engine_torque_nm: f64,
+    brake_force_n: f64,
+    fuel_model_gps: f64,
+    fuel_sumo_gps: f64,
 }
 
 impl Runner {
@@ -294,6 +330,7 @@ impl Runner {
             config,
             follower_factory: Box::new(default_follower),
             extra_sumo_args: Vec::new(),
+            trace: None,
         }
     }
 
@@ -313,7 +350,7 @@ impl Runner {
                 };
                 Brain::Target {
                     controller: control::make(kind, speeds),
-                    acc: TimeGapAcc::new(acc_time_gap_s, 5.0, speeds.v_cc),
+                    acc: TimeGapAcc::new(acc_time_gap_s, 5.0, speeds.v_cc, speeds.v_dhsc),
                 }
             }
             _ => Brain::Follower((self.follower_factory)(vtype, control, road, params).map_err(RunError::Setup)?),
@@ -353,6 +390,13 @@ impl Runner {
         let mut collisions = Vec::new();
         let mut steps = 0u64;
         let mut t = sumo.time()?;
+        let mut trace = match &self.trace {
+            Some(p) => Some(csv::Writer::from_path(p).map_err(|e| RunError::Output {
+                file: p.clone(),
+                source: e.into(),
+            })?),
+            None => None,
+        };
 
         while sumo.min_expected()? > 0 && t < end_s {
             sumo.step()?;
@@ -434,7 +478,8 @@ impl Runner {
                     &sumo.road_id(id)?,
                     sumo.lane_position(id)?,
                 );
-                c.fuel_sumo_g += sumo.fuel_mg_per_s(id)? * dt / 1000.0;
+                let fuel_sumo_gps = sumo.fuel_mg_per_s(id)? / 1000.0;
+                c.fuel_sumo_g += fuel_sumo_gps * dt;
 
                 let leader = sumo.leader(id, cfg.radar_range_m)?;
                 let truth = match &leader {
@@ -488,7 +533,29 @@ impl Runner {
                     }
                     c.cmd = cmd;
                 }
-                c.truck.step(&c.road, &c.cmd, dt);
+                let report = c.truck.step(&c.road, &c.cmd, dt);
+                if let Some(w) = trace.as_mut() {
+                    let row = TraceRow {
+                        t,
+                        id,
+                        s_m: c.truck.s,
+                        v_mps: v_sumo,
+                        v_asked_mps: c.asked_speed.unwrap_or(f64::NAN),
+                        gear: report.gear,
+                        grade: c.road.grade(c.truck.s),
+                        leader: c.leader.as_deref().unwrap_or(""),
+                        gap_m: truth.map(|(g, _)| g),
+                        v_leader_mps: truth.map(|(_, rel)| rel + v_sumo),
+                        engine_torque_nm: report.engine_torque_nm,
+                        brake_force_n: report.retarder_force_n + report.service_brake_force_n,
+                        fuel_model_gps: report.fuel_rate_gps,
+                        fuel_sumo_gps,
+                    };
+                    w.serialize(row).map_err(|e| RunError::Output {
+                        file: self.trace.clone().unwrap_or_default(),
+                        source: e.into(),
+                    })?;
+                }
                 sumo.set_speed(id, c.truck.v)?;
                 c.asked_speed = Some(c.truck.v);
             }

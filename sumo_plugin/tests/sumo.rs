@@ -102,3 +102,50 @@ fn slope_and_elevation_match_profile() {
     // The hilly slice has grades of several percent both ways.
     assert!(lo < -2.0 && hi > 2.0, "slopes only span {lo}..{hi} deg");
 }
+
+/// The short scenario end to end: every controlled truck drives the 20 km, nothing collides,
+/// followers keep a gap, and our fuel figure agrees with SUMO's HBEFA4 within that model's accuracy.
+#[test]
+fn hilly20_end_to_end() {
+    use leadpredict_sumo::config::Config;
+    use leadpredict_sumo::plugin::{Runner, MIN_SAFE_GAP_M};
+    let _guard = lock();
+    let cfg = Config::from_file(scenario("hilly20.toml")).unwrap();
+    let summary = Runner::new(cfg).run().unwrap();
+    assert!(summary.collisions.is_empty(), "{:?}", summary.collisions);
+    // 3 platoons of 3, 4 and 2 trucks in hilly20.rou.xml.
+    assert_eq!(summary.trucks.len(), 9);
+    for t in &summary.trucks {
+        assert!(t.arrived, "{} did not reach the end", t.id);
+        assert!(t.distance_m > 19_900.0, "{}: {} m", t.id, t.distance_m);
+        let gap = t.min_gap_m.expect("every truck has traffic ahead at some point");
+        assert!(gap > MIN_SAFE_GAP_M, "{}: min gap {gap} m", t.id);
+        if t.controller == "acc" && t.leader_changes <= 1 {
+            // A follower that only ever had its platoon leader ahead holds its 1.5 s time gap
+            // (hilly20.toml) within the gap law's transients on the hills: 80 % of it.
+            let tg = t.min_time_gap_s.unwrap();
+            assert!(tg > 0.8 * 1.5, "{}: min time gap {tg} s", t.id);
+        }
+        // HBEFA4's documented fit error is about 29 %; our truck is VECTO's generic 40 t, not
+        // HBEFA's fleet average, so allow 40 %.
+        let rel = (t.fuel_model_g - t.fuel_sumo_g).abs() / t.fuel_sumo_g;
+        assert!(rel < 0.4, "{}: model {} g vs HBEFA4 {} g", t.id, t.fuel_model_g, t.fuel_sumo_g);
+        assert_eq!(t.sumo_speed_overrides, 0, "{}: SUMO had to correct our speed", t.id);
+    }
+}
+
+/// A vType that the scenario does not define is an error naming the config section.
+#[test]
+fn unknown_vtype_is_reported() {
+    use leadpredict_sumo::config::Config;
+    use leadpredict_sumo::plugin::Runner;
+    let _guard = lock();
+    let text = format!(
+        "sumocfg = {:?}\n[types.no_such_truck]\ncontroller = \"cc\"\n",
+        scenario("hilly20.sumocfg")
+    );
+    let cfg = Config::parse(&text, Path::new("bad.toml")).unwrap();
+    let err = Runner::new(cfg).run().unwrap_err().to_string();
+    assert!(err.contains("bad.toml") && err.contains("[types.no_such_truck]"), "{err}");
+    assert!(err.contains("truck_follower"), "lists the known types: {err}");
+}

@@ -259,10 +259,7 @@ impl ModelInstance for LeadFollowerModel {
         let (cmd, solve_s) = match &mut self.follower {
             Follower::Mpc(mpc) => {
                 let cmd = mpc.command(&input, &self.shadow, &self.road, h);
-                let solve_s = mpc
-                    .last_solve_ms()
-                    .map_or(started.elapsed().as_secs_f64(), |ms| ms / 1000.0);
-                (cmd, solve_s)
+                (cmd, started.elapsed().as_secs_f64())
             }
             Follower::Acc {
                 acc,

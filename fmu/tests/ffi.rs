@@ -1,0 +1,298 @@
+//! The exported C functions called directly (as an importer would, minus dlopen): call order,
+//! refused values, null pointers, independent instances and reset.
+
+use std::ffi::{c_void, CString};
+use std::ptr::{null, null_mut};
+
+use leadpredict_fmu::exports::*;
+use leadpredict_fmu::fmi2::*;
+use leadpredict_fmu::models::truck::vr;
+
+fn resources_uri() -> CString {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/roads");
+    let dir = dir.canonicalize().unwrap();
+    CString::new(format!("file://{}", dir.display())).unwrap()
+}
+
+fn callbacks() -> fmi2CallbackFunctions {
+    fmi2CallbackFunctions {
+        logger: None,
+        allocate_memory: None,
+        free_memory: None,
+        step_finished: None,
+        component_environment: null_mut(),
+    }
+}
+
+struct Fmu {
+    c: fmi2Component,
+    _callbacks: Box<fmi2CallbackFunctions>,
+}
+
+impl Drop for Fmu {
+    fn drop(&mut self) {
+        unsafe { fmi2FreeInstance(self.c) };
+    }
+}
+
+fn instantiate(name: &str, guid: &str) -> Fmu {
+    let callbacks = Box::new(callbacks());
+    let name = CString::new(name).unwrap();
+    let guid = CString::new(guid).unwrap();
+    let uri = resources_uri();
+    let c = unsafe {
+        fmi2Instantiate(
+            name.as_ptr(),
+            FMI2_CO_SIMULATION,
+            guid.as_ptr(),
+            uri.as_ptr(),
+            &*callbacks,
+            FMI2_FALSE,
+            FMI2_FALSE,
+        )
+    };
+    assert!(!c.is_null(), "instantiation failed");
+    Fmu {
+        c,
+        _callbacks: callbacks,
+    }
+}
+
+fn truck() -> Fmu {
+    instantiate("truck", &leadpredict_fmu::models::truck::DEFINITION.guid())
+}
+
+fn get_real(f: &Fmu, r: u32) -> (Status, f64) {
+    let mut x = f64::NAN;
+    let s = unsafe { fmi2GetReal(f.c, &r, 1, &mut x) };
+    (s, x)
+}
+
+fn set_real(f: &Fmu, r: u32, x: f64) -> Status {
+    unsafe { fmi2SetReal(f.c, &r, 1, &x) }
+}
+
+fn initialize(f: &Fmu) {
+    assert_eq!(fmi2SetupExperiment(f.c, FMI2_FALSE, 0.0, 0.0, FMI2_FALSE, 0.0), Status::Ok);
+    assert_eq!(fmi2EnterInitializationMode(f.c), Status::Ok);
+    assert_eq!(fmi2ExitInitializationMode(f.c), Status::Ok);
+}
+
+fn run(f: &Fmu, steps: usize) -> Vec<f64> {
+    (0..steps)
+        .map(|k| {
+            assert_eq!(fmi2DoStep(f.c, k as f64, 1.0, FMI2_TRUE), Status::Ok);
+            get_real(f, vr::S).1
+        })
+        .collect()
+}
+
+#[test]
+fn version_and_platform() {
+    let v = unsafe { std::ffi::CStr::from_ptr(fmi2GetVersion()) };
+    assert_eq!(v.to_str().unwrap(), "2.0");
+    let p = unsafe { std::ffi::CStr::from_ptr(fmi2GetTypesPlatform()) };
+    assert_eq!(p.to_str().unwrap(), "default");
+}
+
+#[test]
+fn a_cruising_truck_moves_at_about_its_set_speed() {
+    let f = truck();
+    initialize(&f);
+    let s = run(&f, 60);
+    let (_, v) = get_real(&f, vr::V);
+    // 60 s at ~80 km/h on a hilly road: the CC holds 22.2 m/s within a few m/s.
+    assert!(s[59] > 60.0 * 15.0 && s[59] < 60.0 * 25.0, "s = {}", s[59]);
+    assert!(v > 10.0 && v < 25.0, "v = {v}");
+    let (st, fuel) = get_real(&f, vr::FUEL_USED);
+    assert_eq!(st, Status::Ok);
+    assert!(fuel > 0.0);
+    let mut gear = 0;
+    assert_eq!(unsafe { fmi2GetInteger(f.c, &vr::GEAR, 1, &mut gear) }, Status::Ok);
+    assert!((1..=12).contains(&gear));
+    assert_eq!(fmi2Terminate(f.c), Status::Ok);
+    // Outputs stay readable after termination; stepping does not.
+    assert_eq!(get_real(&f, vr::V).0, Status::Ok);
+    assert_eq!(fmi2DoStep(f.c, 60.0, 1.0, FMI2_TRUE), Status::Error);
+}
+
+#[test]
+fn calls_out_of_order_are_refused_and_leave_the_state_alone() {
+    let f = truck();
+    assert_eq!(fmi2DoStep(f.c, 0.0, 1.0, FMI2_TRUE), Status::Error);
+    assert_eq!(fmi2ExitInitializationMode(f.c), Status::Error);
+    assert_eq!(fmi2Terminate(f.c), Status::Error);
+    assert_eq!(get_real(&f, vr::V).0, Status::Error, "get before initialization");
+    assert_eq!(fmi2EnterInitializationMode(f.c), Status::Ok);
+    assert_eq!(fmi2SetupExperiment(f.c, FMI2_FALSE, 0.0, 0.0, FMI2_FALSE, 0.0), Status::Error);
+    assert_eq!(fmi2EnterInitializationMode(f.c), Status::Error);
+    assert_eq!(fmi2ExitInitializationMode(f.c), Status::Ok);
+    assert_eq!(fmi2EnterInitializationMode(f.c), Status::Error);
+    // Parameters are fixed after initialization; outputs are never settable.
+    assert_eq!(set_real(&f, vr::V_CC, 20.0), Status::Error);
+    let g = truck();
+    assert_eq!(set_real(&g, vr::V, 20.0), Status::Error);
+    // The refused calls did not break f: it steps normally.
+    assert_eq!(run(&f, 3).len(), 3);
+    // Time must continue from the last communication point.
+    assert_eq!(fmi2DoStep(f.c, 10.0, 1.0, FMI2_TRUE), Status::Error);
+}
+
+#[test]
+fn bad_values_are_refused_and_put_the_instance_in_error() {
+    for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e300, -1.0] {
+        let f = truck();
+        initialize(&f);
+        assert_eq!(set_real(&f, vr::BRAKE_FORCE_CMD, bad), Status::Error, "{bad}");
+        assert_eq!(fmi2DoStep(f.c, 0.0, 1.0, FMI2_TRUE), Status::Error, "{bad}");
+        // Reset brings it back.
+        assert_eq!(fmi2Reset(f.c), Status::Ok);
+        initialize(&f);
+        assert_eq!(run(&f, 2).len(), 2);
+    }
+    let f = truck();
+    for (h, why) in [(0.0, "zero"), (-1.0, "negative"), (f64::NAN, "nan")] {
+        let g = truck();
+        initialize(&g);
+        assert_eq!(fmi2DoStep(g.c, 0.0, h, FMI2_TRUE), Status::Error, "{why}");
+    }
+    assert_eq!(fmi2SetupExperiment(f.c, FMI2_FALSE, 0.0, f64::NAN, FMI2_FALSE, 0.0), Status::Error);
+}
+
+#[test]
+fn unknown_references_and_wrong_types_are_refused() {
+    let f = truck();
+    initialize(&f);
+    assert_eq!(get_real(&f, 9999).0, Status::Error);
+    let f = truck();
+    initialize(&f);
+    // GEAR is an Integer.
+    assert_eq!(get_real(&f, vr::GEAR).0, Status::Error);
+}
+
+#[test]
+fn null_and_foreign_pointers_do_not_crash() {
+    unsafe {
+        fmi2FreeInstance(null_mut());
+        assert_eq!(fmi2DoStep(null_mut(), 0.0, 1.0, FMI2_TRUE), Status::Error);
+        let mut junk = [0u8; 64];
+        let foreign = junk.as_mut_ptr() as *mut c_void;
+        assert_eq!(fmi2DoStep(foreign, 0.0, 1.0, FMI2_TRUE), Status::Error);
+        fmi2FreeInstance(foreign);
+        let f = truck();
+        initialize(&f);
+        assert_eq!(fmi2GetReal(f.c, null(), 1, null_mut()), Status::Error);
+        // Zero-length arrays may be null.
+        let f = truck();
+        initialize(&f);
+        assert_eq!(fmi2GetReal(f.c, null(), 0, null_mut()), Status::Ok);
+        assert_eq!(fmi2SetString(f.c, &vr::ROAD_FILE, 1, [null()].as_ptr()), Status::Error);
+        // Instantiation with bad arguments returns null.
+        let name = CString::new("x").unwrap();
+        let guid = CString::new(leadpredict_fmu::models::truck::DEFINITION.guid()).unwrap();
+        let cb = callbacks();
+        assert!(fmi2Instantiate(null(), FMI2_CO_SIMULATION, guid.as_ptr(), null(), &cb, 0, 0).is_null());
+        assert!(fmi2Instantiate(name.as_ptr(), FMI2_MODEL_EXCHANGE, guid.as_ptr(), null(), &cb, 0, 0).is_null());
+        assert!(fmi2Instantiate(name.as_ptr(), FMI2_CO_SIMULATION, null(), null(), &cb, 0, 0).is_null());
+        assert!(fmi2Instantiate(name.as_ptr(), FMI2_CO_SIMULATION, guid.as_ptr(), null(), null(), 0, 0).is_null());
+        let wrong = CString::new("{00000000-0000-0000-0000-000000000000}").unwrap();
+        assert!(fmi2Instantiate(name.as_ptr(), FMI2_CO_SIMULATION, wrong.as_ptr(), null(), &cb, 0, 0).is_null());
+    }
+}
+
+#[test]
+fn a_missing_resource_location_fails_at_initialization_not_with_a_crash() {
+    let name = CString::new("x").unwrap();
+    let guid = CString::new(leadpredict_fmu::models::truck::DEFINITION.guid()).unwrap();
+    let cb = callbacks();
+    let c = unsafe { fmi2Instantiate(name.as_ptr(), FMI2_CO_SIMULATION, guid.as_ptr(), null(), &cb, 0, 0) };
+    assert!(!c.is_null());
+    assert_eq!(fmi2EnterInitializationMode(c), Status::Ok);
+    assert_eq!(fmi2ExitInitializationMode(c), Status::Error);
+    unsafe { fmi2FreeInstance(c) };
+}
+
+#[test]
+fn instances_do_not_share_state() {
+    let alone = {
+        let f = truck();
+        initialize(&f);
+        run(&f, 20)
+    };
+    let a = truck();
+    let b = truck();
+    assert_eq!(set_real(&b, vr::V0, 15.0), Status::Ok);
+    initialize(&a);
+    initialize(&b);
+    let mut sa = Vec::new();
+    for k in 0..20 {
+        assert_eq!(fmi2DoStep(a.c, k as f64, 1.0, FMI2_TRUE), Status::Ok);
+        assert_eq!(fmi2DoStep(b.c, k as f64, 1.0, FMI2_TRUE), Status::Ok);
+        sa.push(get_real(&a, vr::S).1);
+    }
+    assert_eq!(sa, alone, "instance a was influenced by instance b");
+    assert!(get_real(&b, vr::S).1 < sa[19], "b started slower and must be behind");
+}
+
+#[test]
+fn reset_reproduces_the_first_run() {
+    let f = truck();
+    assert_eq!(set_real(&f, vr::V0, 18.0), Status::Ok);
+    initialize(&f);
+    let first = run(&f, 15);
+    assert_eq!(fmi2Reset(f.c), Status::Ok);
+    // Reset restores start values: v0 is back at its default, so set it again.
+    assert_eq!(get_real(&f, vr::V0).0, Status::Error, "get is not allowed when instantiated");
+    assert_eq!(set_real(&f, vr::V0, 18.0), Status::Ok);
+    initialize(&f);
+    assert_eq!(run(&f, 15), first);
+}
+
+#[test]
+fn variable_step_sizes_are_accepted() {
+    let f = truck();
+    initialize(&f);
+    let mut t = 0.0;
+    for h in [0.5, 1.0, 2.5, 0.1, 3.0] {
+        assert_eq!(fmi2DoStep(f.c, t, h, FMI2_TRUE), Status::Ok);
+        t += h;
+    }
+    let mut last = 0.0;
+    assert_eq!(unsafe { fmi2GetRealStatus(f.c, FMI2_LAST_SUCCESSFUL_TIME, &mut last) }, Status::Ok);
+    assert!((last - 7.1).abs() < 1e-12);
+}
+
+#[test]
+fn unsupported_functions_return_error() {
+    let f = truck();
+    initialize(&f);
+    let mut state: fmi2FMUstate = null_mut();
+    assert_eq!(fmi2GetFMUstate(f.c, &mut state), Status::Error);
+    assert_eq!(fmi2CancelStep(f.c), Status::Error);
+    let mut s = Status::Ok;
+    assert_eq!(fmi2GetStatus(f.c, FMI2_DO_STEP_STATUS, &mut s), Status::Error);
+    // ... and do not disturb the instance.
+    assert_eq!(run(&f, 1).len(), 1);
+}
+
+#[test]
+fn the_lead_follower_computes_a_command() {
+    use leadpredict_fmu::models::lead_follower::vr as lf;
+    let f = instantiate("follower", &leadpredict_fmu::models::lead_follower::DEFINITION.guid());
+    assert_eq!(set_real(&f, lf::V_OWN, 22.0), Status::Ok);
+    assert_eq!(set_real(&f, lf::S_OWN, 1000.0), Status::Ok);
+    assert_eq!(set_real(&f, lf::RADAR_GAP, 60.0), Status::Ok);
+    assert_eq!(set_real(&f, lf::RADAR_GAP, -1.0), Status::Error, "negative gap");
+    let f = instantiate("follower", &leadpredict_fmu::models::lead_follower::DEFINITION.guid());
+    assert_eq!(set_real(&f, lf::V_OWN, 22.0), Status::Ok);
+    assert_eq!(set_real(&f, lf::S_OWN, 1000.0), Status::Ok);
+    assert_eq!(set_real(&f, lf::RADAR_GAP, 60.0), Status::Ok);
+    initialize(&f);
+    assert_eq!(fmi2DoStep(f.c, 0.0, 1.0, FMI2_TRUE), Status::Ok);
+    // 36 m too far behind a leader at the same speed on a level-ish road: the follower pulls.
+    let (_, torque) = get_real(&f, lf::ENGINE_TORQUE);
+    let (_, brake) = get_real(&f, lf::BRAKE_FORCE_CMD);
+    assert!(torque > 0.0 && brake == 0.0, "torque {torque}, brake {brake}");
+    let (_, v10) = get_real(&f, lf::V_LEADER_PRED_10);
+    assert!((v10 - 22.0).abs() < 1e-9, "constant-speed predictor: {v10}");
+}

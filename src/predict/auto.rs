@@ -1,0 +1,163 @@
+//! `auto`: the controller classifier the thesis leaves to future work (section 7.2). It runs the
+//! CC predictor ([`SwitchedArx`]) and the LACC predictor ([`SwitchedGreybox`]) side by side and
+//! answers with the one whose controller it believes drives the leader.
+//!
+//! Evidence, in order of weight:
+//! 1. The pattern that tells the controllers apart (section 2.4): an LACC coasts into a speed dip
+//!    *before* a downhill, a CC only rises above v_CC on it. The grey-box predictor records every
+//!    downhill profile with its dip and learns the start rule that explains the dips best; "no
+//!    look-ahead" winning means CC.
+//! 2. Until a downhill has been seen, the recent prediction error of both predictors over the
+//!    last minute of checked predictions (the thesis' suggestion); CC is the prior.
+
+use std::collections::VecDeque;
+
+use super::switched_greybox::StartRule;
+use super::{
+    Estimates, Horizon, Observation, Predictor, RoadMap, SwitchedArx, SwitchedGreybox, Trajectory,
+};
+use crate::control::ControllerKind;
+
+/// Lead time of the checked predictions [s] and how often one is made [s].
+const CHECK_AHEAD_S: f64 = 30.0;
+const CHECK_EVERY_S: f64 = 10.0;
+/// Checked predictions remembered per predictor.
+const CHECKS_KEPT: usize = 30;
+
+pub struct AutoPredictor {
+    cc: Box<dyn Predictor>,
+    lacc: SwitchedGreybox,
+    /// Pending checks: (time due, speed predicted by CC, by LACC).
+    pending: VecDeque<(f64, f64, f64)>,
+    /// Squared errors of the checked predictions (CC, LACC).
+    errors: VecDeque<(f64, f64)>,
+    next_check_t: f64,
+    belief: Option<ControllerKind>,
+}
+
+impl AutoPredictor {
+    pub fn new(road: RoadMap) -> Self {
+        Self::with_predictors(Box::new(SwitchedArx::new(road.clone())), SwitchedGreybox::new(road))
+    }
+
+    pub fn with_predictors(cc: Box<dyn Predictor>, lacc: SwitchedGreybox) -> Self {
+        AutoPredictor {
+            cc,
+            lacc,
+            pending: VecDeque::new(),
+            errors: VecDeque::new(),
+            next_check_t: f64::NEG_INFINITY,
+            belief: None,
+        }
+    }
+
+    /// The controller currently believed to drive the leader.
+    pub fn controller(&self) -> ControllerKind {
+        self.belief.unwrap_or(ControllerKind::Cc)
+    }
+
+    fn classify(&self) -> Option<ControllerKind> {
+        let (with_dip, without_dip) = self.lacc.lookahead_evidence();
+        if with_dip + without_dip > 0 {
+            if let Some(m) = self.lacc.model() {
+                if m.coast.is_some() {
+                    return Some(if m.rule == StartRule::None {
+                        ControllerKind::Cc
+                    } else {
+                        ControllerKind::Lacc
+                    });
+                }
+            }
+            return Some(if with_dip > without_dip {
+                ControllerKind::Lacc
+            } else {
+                ControllerKind::Cc
+            });
+        }
+        if self.errors.len() >= 6 {
+            let (e_cc, e_lacc) = self
+                .errors
+                .iter()
+                .fold((0.0, 0.0), |(a, b), (x, y)| (a + x, b + y));
+            return Some(if e_lacc < 0.8 * e_cc {
+                ControllerKind::Lacc
+            } else {
+                ControllerKind::Cc
+            });
+        }
+        None
+    }
+}
+
+impl Predictor for AutoPredictor {
+    fn name(&self) -> &'static str {
+        "auto"
+    }
+
+    fn observe(&mut self, obs: &Observation) {
+        self.cc.observe(obs);
+        self.lacc.observe(obs);
+        while let Some(&(due, v_cc, v_lacc)) = self.pending.front() {
+            if due > obs.t + 0.5 {
+                break;
+            }
+            self.pending.pop_front();
+            if (due - obs.t).abs() <= 0.5 {
+                if self.errors.len() >= CHECKS_KEPT {
+                    self.errors.pop_front();
+                }
+                self.errors
+                    .push_back(((v_cc - obs.v).powi(2), (v_lacc - obs.v).powi(2)));
+            }
+        }
+        // Checked predictions only while no downhill has decided the question.
+        let (a, b) = self.lacc.lookahead_evidence();
+        if a + b == 0 && obs.t >= self.next_check_t && self.cc.is_trained() && self.lacc.is_trained()
+        {
+            let h = Horizon {
+                length_s: CHECK_AHEAD_S,
+                dt: CHECK_AHEAD_S,
+            };
+            let (pc, pl) = (self.cc.predict(&h), self.lacc.predict(&h));
+            if let (Some(&vc), Some(&vl)) = (pc.v.last(), pl.v.last()) {
+                self.pending.push_back((obs.t + CHECK_AHEAD_S, vc, vl));
+            }
+            self.next_check_t = obs.t + CHECK_EVERY_S;
+        }
+        self.belief = self.classify();
+    }
+
+    fn predict(&self, horizon: &Horizon) -> Trajectory {
+        match self.controller() {
+            ControllerKind::Cc => self.cc.predict(horizon),
+            ControllerKind::Lacc => self.lacc.predict(horizon),
+        }
+    }
+
+    fn is_trained(&self) -> bool {
+        match self.controller() {
+            ControllerKind::Cc => self.cc.is_trained(),
+            ControllerKind::Lacc => self.lacc.is_trained(),
+        }
+    }
+
+    fn estimates(&self) -> Estimates {
+        let own = match self.controller() {
+            ControllerKind::Cc => self.cc.estimates(),
+            ControllerKind::Lacc => self.lacc.estimates(),
+        };
+        Estimates {
+            controller: self.belief,
+            ..own
+        }
+    }
+
+    fn reset(&mut self) {
+        self.cc.reset();
+        self.lacc.reset();
+        self.pending.clear();
+        self.errors.clear();
+        self.next_check_t = f64::NEG_INFINITY;
+        self.belief = None;
+    }
+}

@@ -1,0 +1,192 @@
+//! The `sweep` command: the two hypotheses the thesis leaves open at the end of section 5.3.9 —
+//! that prediction matters more at short gaps and for a follower much heavier than its leader.
+//! Desired gap x follower mass behind a 40 t leader, CC and LACC leaders; for each cell the fuel
+//! savings of the predictor and of perfect information against the constant-speed assumption.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::compare::{compare, Mode};
+use crate::control::ControllerKind;
+use crate::report::plot::{line_panels, Panel, Series};
+use crate::report::ensure_dir;
+use crate::scenario::Scenario;
+use crate::simulate::leader_run;
+
+#[derive(Debug, Clone, clap::Args)]
+pub struct SweepArgs {
+    /// Scenario with the CC leader (its predictor is used for the CC cells).
+    #[arg(long, default_value = "scenarios/long_haul_cc.toml")]
+    pub cc: PathBuf,
+    /// Scenario with the LACC leader.
+    #[arg(long, default_value = "scenarios/long_haul_lacc.toml")]
+    pub lacc: PathBuf,
+    /// Desired gaps [m].
+    #[arg(long, value_delimiter = ',', default_value = "12,18,24,36,48")]
+    pub gaps: Vec<f64>,
+    /// Follower masses [t].
+    #[arg(long, value_delimiter = ',', default_value = "30,40,50,60")]
+    pub masses_t: Vec<f64>,
+    /// Only drive the first part of the road [km] (default: all of it).
+    #[arg(long)]
+    pub distance_km: Option<f64>,
+    #[arg(long, default_value = "out/sweep")]
+    pub out: PathBuf,
+}
+
+/// One cell of the sweep.
+#[derive(Debug, Clone, Serialize)]
+pub struct SweepRow {
+    pub leader: ControllerKind,
+    pub desired_gap_m: f64,
+    pub follower_mass_t: f64,
+    pub fuel_constant_kg: f64,
+    pub fuel_predictor_kg: f64,
+    pub fuel_perfect_kg: f64,
+    pub saving_predictor: f64,
+    pub saving_perfect: f64,
+    pub savings_fraction_of_perfect: f64,
+    pub brake_constant_mj: f64,
+    pub brake_predictor_mj: f64,
+    pub brake_perfect_mj: f64,
+    pub min_gap_m: f64,
+    pub collisions: usize,
+}
+
+fn cell(base: &Scenario, gap: f64, mass_t: f64) -> anyhow::Result<SweepRow> {
+    let mut sc = base.clone();
+    sc.raw.follower.desired_gap_m = gap;
+    sc.raw.follower.initial_gap_m = Some(gap);
+    sc.follower_params.mass_kg = mass_t * 1000.0;
+    let leader = leader_run(&sc, sc.raw.leader.controller, None);
+    let (report, _) = compare(&sc, &leader)?;
+    let m = |mode| report.mode(mode);
+    Ok(SweepRow {
+        leader: sc.raw.leader.controller,
+        desired_gap_m: gap,
+        follower_mass_t: mass_t,
+        fuel_constant_kg: m(Mode::Constant).fuel_kg,
+        fuel_predictor_kg: m(Mode::Predictor).fuel_kg,
+        fuel_perfect_kg: m(Mode::Perfect).fuel_kg,
+        saving_predictor: m(Mode::Predictor).fuel_saving_vs_constant,
+        saving_perfect: m(Mode::Perfect).fuel_saving_vs_constant,
+        savings_fraction_of_perfect: report.savings_fraction_of_perfect,
+        brake_constant_mj: m(Mode::Constant).brake_energy_j / 1e6,
+        brake_predictor_mj: m(Mode::Predictor).brake_energy_j / 1e6,
+        brake_perfect_mj: m(Mode::Perfect).brake_energy_j / 1e6,
+        min_gap_m: report.modes.iter().map(|r| r.min_gap_m).fold(f64::INFINITY, f64::min),
+        collisions: report.modes.iter().map(|r| r.collisions).sum(),
+    })
+}
+
+/// Runs the sweep on all cores and writes `sweep.csv` and `sweep.svg` into `args.out`.
+pub fn run(args: &SweepArgs) -> anyhow::Result<Vec<SweepRow>> {
+    let mut bases = Vec::new();
+    for path in [&args.cc, &args.lacc] {
+        let mut sc = Scenario::load(path)?;
+        if let Some(km) = args.distance_km {
+            anyhow::ensure!(km > 0.0, "--distance-km must be positive, got {km}");
+            sc.clock.distance_m = sc.clock.distance_m.min(km * 1000.0);
+        }
+        bases.push(sc);
+    }
+    for (name, v) in [("--gaps", &args.gaps), ("--masses-t", &args.masses_t)] {
+        anyhow::ensure!(
+            v.iter().all(|x| x.is_finite() && *x > 0.0),
+            "{name}: all values must be positive"
+        );
+    }
+    let cells: Vec<(usize, f64, f64)> = (0..bases.len())
+        .flat_map(|b| {
+            args.gaps
+                .iter()
+                .flat_map(move |&g| args.masses_t.iter().map(move |&m| (b, g, m)))
+        })
+        .collect();
+    let bar = crate::simulate::progress_bar("sweep");
+    bar.set_length(cells.len() as u64);
+    bar.set_position(0);
+    let rows: Vec<SweepRow> = cells
+        .par_iter()
+        .map(|&(b, g, m)| {
+            let r = cell(&bases[b], g, m);
+            bar.inc(1);
+            r
+        })
+        .collect::<anyhow::Result<_>>()?;
+    bar.finish_and_clear();
+    ensure_dir(&args.out)?;
+    let csv_path = args.out.join("sweep.csv");
+    let mut w = csv::Writer::from_path(&csv_path).with_context(|| format!("writing {}", csv_path.display()))?;
+    for r in &rows {
+        w.serialize(r)?;
+    }
+    w.flush()?;
+    plot(&args.out.join("sweep.svg"), &rows)?;
+    Ok(rows)
+}
+
+fn plot(path: &Path, rows: &[SweepRow]) -> anyhow::Result<()> {
+    let mut panels = Vec::new();
+    let names: Vec<(ControllerKind, f64, String, String)> = [ControllerKind::Cc, ControllerKind::Lacc]
+        .iter()
+        .flat_map(|&k| {
+            let mut masses: Vec<f64> = rows.iter().filter(|r| r.leader == k).map(|r| r.follower_mass_t).collect();
+            masses.sort_by(f64::total_cmp);
+            masses.dedup();
+            masses
+                .into_iter()
+                .map(move |m| (k, m, format!("predictor {m:.0} t"), format!("perfect {m:.0} t")))
+        })
+        .collect();
+    for kind in [ControllerKind::Cc, ControllerKind::Lacc] {
+        let mut series = Vec::new();
+        for (k, m, pname, fname) in names.iter().filter(|n| n.0 == kind) {
+            let mut cells: Vec<&SweepRow> = rows
+                .iter()
+                .filter(|r| r.leader == *k && r.follower_mass_t == *m)
+                .collect();
+            cells.sort_by(|a, b| a.desired_gap_m.total_cmp(&b.desired_gap_m));
+            let gaps: Vec<f64> = cells.iter().map(|r| r.desired_gap_m).collect();
+            let pred: Vec<f64> = cells.iter().map(|r| 100.0 * r.saving_predictor).collect();
+            let perf: Vec<f64> = cells.iter().map(|r| 100.0 * r.saving_perfect).collect();
+            series.push(Series::new(pname, &gaps, &pred));
+            series.push(Series::new(fname, &gaps, &perf));
+        }
+        panels.push((kind, series));
+    }
+    let labels: Vec<String> = panels
+        .iter()
+        .map(|(k, _)| format!("{} leader: fuel saving vs constant [%]", k.as_str().to_uppercase()))
+        .collect();
+    let panels: Vec<Panel> = panels
+        .into_iter()
+        .zip(&labels)
+        .map(|((_, series), label)| Panel { y_label: label, series })
+        .collect();
+    line_panels(path, "Fuel savings by desired gap and follower mass (40 t leader)", "desired gap [m]", &panels)
+}
+
+pub fn print(rows: &[SweepRow]) {
+    println!(
+        "{:<6} {:>7} {:>7} {:>10} {:>10} {:>10} {:>8} {:>8} {:>7}",
+        "leader", "gap m", "mass t", "const kg", "pred kg", "perf kg", "pred %", "perf %", "coll"
+    );
+    for r in rows {
+        println!(
+            "{:<6} {:>7.0} {:>7.0} {:>10.3} {:>10.3} {:>10.3} {:>8.2} {:>8.2} {:>7}",
+            r.leader.as_str(),
+            r.desired_gap_m,
+            r.follower_mass_t,
+            r.fuel_constant_kg,
+            r.fuel_predictor_kg,
+            r.fuel_perfect_kg,
+            100.0 * r.saving_predictor,
+            100.0 * r.saving_perfect,
+            r.collisions
+        );
+    }
+}

@@ -1,0 +1,68 @@
+//! `auto` controller classifier (thesis section 7.2) on CC and LACC leaders: the 108 km long-haul
+//! road, vecto40t, 80/84 km/h, 1 s samples with 0.125 m/s radar speed noise.
+
+use std::sync::Arc;
+
+use leadpredict::control::{self, ControllerKind, SetSpeeds};
+use leadpredict::predict::{AutoPredictor, Horizon, Observation, Predictor};
+use leadpredict::road::Road;
+use leadpredict::sensor::{SensorConfig, Sensors};
+use leadpredict::vehicle::{presets, Truck};
+
+const ROAD: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/roads/vecto301_long_haul_10m.csv");
+const TRAIN_S: f64 = 1200.0;
+
+/// (time, position, measured speed) every second of a leader driven by `kind`.
+fn leader_samples(road: &Road, kind: ControllerKind, seed: u64) -> Vec<Observation> {
+    let speeds = SetSpeeds::default();
+    let mut ctrl = control::make(kind, speeds);
+    let mut truck = Truck::new(presets::vecto40t(), road.start(), speeds.v_cc);
+    let mut sensors = Sensors::new(SensorConfig::default(), seed);
+    let dt = 0.1;
+    let mut out = Vec::new();
+    let mut k: u64 = 0;
+    while truck.s < road.end() - 50.0 {
+        if k % 10 == 0 {
+            let t = k as f64 * dt;
+            let r = sensors.radar(t, 1.0, Some((50.0, truck.v)));
+            out.push(Observation { t, s: truck.s, v: r.relative_speed_mps });
+        }
+        let cmd = ctrl.command(&truck, road, k as f64 * dt, dt);
+        truck.step(road, &cmd, dt);
+        k += 1;
+    }
+    out
+}
+
+/// Fraction of the test time (after the training period) the classifier names `truth`.
+fn fraction_right(kind: ControllerKind, seed: u64) -> f64 {
+    let road = Arc::new(Road::from_csv(ROAD).expect("long-haul road"));
+    let samples = leader_samples(&road, kind, seed);
+    let mut auto = AutoPredictor::new(road);
+    let (mut right, mut total) = (0usize, 0usize);
+    for o in &samples {
+        auto.observe(o);
+        if o.t >= TRAIN_S {
+            total += 1;
+            right += usize::from(auto.estimates().controller == Some(kind));
+        }
+    }
+    // Its prediction is a full trajectory from the chosen predictor.
+    let traj = auto.predict(&Horizon::default());
+    assert_eq!(traj.len(), Horizon::default().points());
+    right as f64 / total as f64
+}
+
+#[test]
+fn names_cc_on_a_cc_leader() {
+    let f = fraction_right(ControllerKind::Cc, 3);
+    eprintln!("CC leader: right {:.1} % of test time", 100.0 * f);
+    assert!(f >= 0.95, "{f}");
+}
+
+#[test]
+fn names_lacc_on_an_lacc_leader() {
+    let f = fraction_right(ControllerKind::Lacc, 4);
+    eprintln!("LACC leader: right {:.1} % of test time", 100.0 * f);
+    assert!(f >= 0.95, "{f}");
+}
