@@ -26,7 +26,12 @@ fn road() -> Road {
         .build()
 }
 
-fn closed_loop(road: &Arc<Road>, leader: &LeaderRun, cfg: MpcConfig, clock: &Clock) -> (FollowerRun, MpcFollower) {
+fn closed_loop(
+    road: &Arc<Road>,
+    leader: &LeaderRun,
+    cfg: MpcConfig,
+    clock: &Clock,
+) -> (FollowerRun, MpcFollower) {
     let params = presets::vecto40t();
     let predictor = Box::new(PerfectInformation::new(Arc::new(leader.truth())));
     let mut mpc = MpcFollower::new(cfg, predictor, Arc::clone(road), &params);
@@ -37,7 +42,15 @@ fn closed_loop(road: &Arc<Road>, leader: &LeaderRun, cfg: MpcConfig, clock: &Clo
         v0: 80.0 / 3.6,
         control_dt: 0.1,
     };
-    let run = run_follower(road, leader, &start, &mut mpc, &SensorConfig::default(), 7, clock);
+    let run = run_follower(
+        road,
+        leader,
+        &start,
+        &mut mpc,
+        &SensorConfig::default(),
+        7,
+        clock,
+    );
     (run, mpc)
 }
 
@@ -69,7 +82,15 @@ fn bench(c: &mut Criterion) {
         distance_m: road.length() - 500.0,
     };
     let mut cc = CruiseControl::new(SetSpeeds::default());
-    let leader = run_leader(&road, presets::vecto40t(), &mut cc, 24.0, 80.0 / 3.6, &clock, |_| {});
+    let leader = run_leader(
+        &road,
+        presets::vecto40t(),
+        &mut cc,
+        24.0,
+        80.0 / 3.6,
+        &clock,
+        |_| {},
+    );
     let variants = [
         ("plain_full_resolution", MpcConfig::full_resolution()),
         ("fast_default", MpcConfig::default()),

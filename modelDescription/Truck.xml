@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="Truck" guid="{80927dee-cfa3-5a04-8b0d-fb08c6032971}" description="Longitudinal heavy truck on a road profile (thesis eq. 3.11, RK4), self-driven by CC+DHSC or LACC, or driven by torque and brake inputs" author="leadpredict contributors" version="0.1.0" license="MIT OR Apache-2.0" generationTool="leadpredict-fmu 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="Truck" guid="{1d084ea4-53ea-5033-8ecb-6b0fc35027e3}" description="Longitudinal heavy truck on a road profile (thesis eq. 3.11, RK4), self-driven by CC+DHSC or LACC, or driven by torque and brake inputs" author="leadpredict contributors" version="0.1.0" license="MIT OR Apache-2.0" generationTool="leadpredict-fmu 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="Truck" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="false" canSerializeFMUstate="false" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="1"><BaseUnit/></Unit>
@@ -36,8 +36,8 @@
       <Real unit="m2" min="1.0" max="15.0" start="5.6"/>
     </ScalarVariable>
     <!-- index 4 -->
-    <ScalarVariable name="controller" valueReference="3" description="Who drives: cc (CC with downhill speed control) or lacc (look-ahead CC) drive the truck themselves; inputs: engine_torque_cmd and brake_force_cmd drive it" causality="parameter" variability="fixed" initial="exact">
-      <String start="cc"/>
+    <ScalarVariable name="controller" valueReference="3" description="Who drives: inputs (a follower plant: engine_torque_cmd and brake_force_cmd drive it), or the truck&apos;s own cruise control, cc (CC with downhill speed control) or lacc (look-ahead CC), for a leader" causality="parameter" variability="fixed" initial="exact">
+      <String start="inputs"/>
     </ScalarVariable>
     <!-- index 5 -->
     <ScalarVariable name="v_cc" valueReference="4" description="Cruise set speed v_CC (cc, lacc)" causality="parameter" variability="fixed" initial="exact">

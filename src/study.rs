@@ -248,6 +248,14 @@ fn greybox_case(
     let scale: Vec<f64> = (0..4).map(|c| phi.column(c).norm()).collect();
     let scaled = DMatrix::from_fn(rows, 4, |r, c| phi[(r, c)] / scale[c]);
     let theta = least_squares(&scaled, &y)?;
+    if std::env::var("PRED1_DEBUG").is_ok() {
+        let tv = DVector::from_row_slice(&truth);
+        let res = &phi * &tv - &y;
+        let t_min = d.torque.iter().copied().fold(f64::INFINITY, f64::min);
+        let v_min = d.v.iter().copied().fold(f64::INFINITY, f64::min);
+        let v_max = d.v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        eprintln!("{name}: residual max {:e}, torque min {t_min}, v {v_min}..{v_max}", res.amax());
+    }
     let mut rel = [0.0; 4];
     for i in 0..4 {
         rel[i] = ((theta[i] / scale[i]) - truth[i]).abs() / truth[i].abs();

@@ -107,5 +107,8 @@ fn main() {
     println!("cargo:rustc-link-lib=dylib={lib}");
     // The wheel's libraries find their bundled dependencies through their own rpath.
     println!("cargo:rustc-link-arg=-Wl,-rpath,{}", lib64.display());
-    println!("cargo:rustc-env=LEADPREDICT_SUMO_HOME={}", sumo_home.display());
+    println!(
+        "cargo:rustc-env=LEADPREDICT_SUMO_HOME={}",
+        sumo_home.display()
+    );
 }

@@ -139,7 +139,11 @@ fn follows_on_hills_without_collision_and_perfect_information_saves_fuel() {
     eprintln!("{}", describe("perfect", &perf, &mpc_p));
     for (run, mpc) in [(&constant, &mpc_c), (&perf, &mpc_p)] {
         assert_eq!(run.totals.collisions, 0);
-        assert!(run.totals.min_gap_m >= safe, "{}", describe("run", run, mpc));
+        assert!(
+            run.totals.min_gap_m >= safe,
+            "{}",
+            describe("run", run, mpc)
+        );
         // The follower keeps up: it covers (nearly) the leader's distance.
         assert!(run.totals.totals.distance_m > leader.totals.distance_m - 100.0);
         // The QP solved essentially always.
@@ -150,6 +154,22 @@ fn follows_on_hills_without_collision_and_perfect_information_saves_fuel() {
         "perfect {} vs constant {} kg/km",
         fuel_per_km(&perf),
         fuel_per_km(&constant)
+    );
+    // The coarse-grid QP drives like the full-resolution one: fuel within 0.1 % (issue 4).
+    let (full, mpc_f) = follow(
+        &road,
+        &leader,
+        MpcConfig::full_resolution(),
+        perfect(&leader),
+        &sensors,
+        &clk,
+    );
+    eprintln!("{}", describe("perfect, full resolution", &full, &mpc_f));
+    let rel = (fuel_per_km(&perf) - fuel_per_km(&full)) / fuel_per_km(&full);
+    assert!(
+        rel.abs() < 1e-3,
+        "fast vs full resolution fuel: {:+.3} %",
+        100.0 * rel
     );
 }
 
@@ -234,7 +254,14 @@ fn radar_dropouts_of_5_s_with_emergency_braking_inside_one_give_no_collision() {
         perfect(&leader),
     ] {
         let name = predictor.name();
-        let (run, mpc) = follow(&road, &leader, MpcConfig::default(), predictor, &sensors, &clk);
+        let (run, mpc) = follow(
+            &road,
+            &leader,
+            MpcConfig::default(),
+            predictor,
+            &sensors,
+            &clk,
+        );
         eprintln!("{}", describe(name, &run, &mpc));
         assert_eq!(run.totals.collisions, 0, "{name}");
         assert!(run.totals.min_gap_m > 0.0, "{name}");
@@ -287,12 +314,15 @@ fn lost_target_beyond_the_hold_falls_back_and_says_so() {
 #[test]
 fn accessors_expose_plan_and_prediction() {
     let road = Arc::new(hilly_road());
-    let clk = clock(30.0, 5000.0);
+    let clk = clock(300.0, 8000.0);
     let mut cc = CruiseControl::new(SetSpeeds::default());
     let leader = leader_run(&road, &mut cc, &clk);
+    // The follower drives 30 s; the truth the perfect predictor reads covers 300 s.
+    let mut first_30_s = leader.clone();
+    first_30_s.samples.truncate(301);
     let (_run, mpc) = follow(
         &road,
-        &leader,
+        &first_30_s,
         MpcConfig::default(),
         perfect(&leader),
         &SensorConfig::default(),
@@ -309,11 +339,13 @@ fn accessors_expose_plan_and_prediction() {
         let p = mpc.predicted_leader_speed(ahead);
         let t = t_end + ahead;
         let k = truth.t.partition_point(|&x| x < t).min(truth.t.len() - 1);
-        if truth.t[k] + 0.05 >= t {
-            // Noise-free truth; the leader run covers only 30 s, past it the last speed is held.
-            assert!((p - truth.v[k]).abs() < 0.05, "{ahead}: {p} vs {}", truth.v[k]);
-        }
-        assert!(p.is_finite());
+        // Within one 0.1 s sample of the truth (the prediction is sampled from it every 1 s).
+        let dv = (truth.v[k] - truth.v[k.saturating_sub(1)]).abs();
+        assert!(
+            (p - truth.v[k]).abs() <= dv + 1e-6,
+            "{ahead}: {p} vs {}",
+            truth.v[k]
+        );
     }
     assert!(mpc.status().solve_ms > 0.0);
     assert_eq!(mpc.name(), "mpc");
@@ -323,20 +355,20 @@ fn accessors_expose_plan_and_prediction() {
 #[ignore]
 fn debug_scratch() {
     let road = Arc::new(hilly_road());
-    let clk = clock(400.0, 20000.0);
-    let mut cc = CruiseControl::new(SetSpeeds::default());
-    let leader = leader_run(&road, &mut cc, &clk);
+    let clk = clock(400.0, 9000.0);
+    let leader = emergency_leader(&road, 302.0, &clk);
+    let sensors = SensorConfig {
+        dropouts: vec![(100.0, 5.0), (200.0, 5.0), (300.0, 5.0)],
+        ..SensorConfig::default()
+    };
+    let params = presets::vecto40t();
+    let mut mpc = MpcFollower::new(MpcConfig::default(), Box::new(ConstantSpeed::new()), Arc::clone(&road), &params);
+    let start = FollowerStart { params, gap_m: DESIRED_GAP, v0: 80.0 / 3.6, control_dt: 0.1 };
     let mut short = leader.clone();
-    short.samples.truncate(31);
-    let (run, mpc) = follow(&road, &short, MpcConfig::default(), perfect(&leader), &SensorConfig::default(), &clk);
-    for s in run.samples.iter().step_by(20) {
-        eprintln!("t {:.1} v {:.2} gap {:.2} te {:.0} brake {:.0} grade {:.3}", s.own.t, s.own.v, s.gap_m, s.own.engine_torque_nm, s.own.service_brake_force_n + s.own.retarder_force_n, s.own.grade);
+    short.samples.truncate(1300);
+    let run = run_follower(&road, &short, &start, &mut mpc, &sensors, 7, &clk);
+    for s in run.samples.iter().skip(950).step_by(5) {
+        eprintln!("t {:.1} v {:.2} gap {:.2} te {:.0} brake {:.0} radar {}", s.own.t, s.own.v, s.gap_m, s.own.engine_torque_nm, s.own.service_brake_force_n + s.own.retarder_force_n, s.radar.target_present);
     }
-    let plan = mpc.plan().unwrap();
-    eprintln!("status {:?}", mpc.status());
-    eprintln!("{}", describe("x", &run, &mpc));
-    for k in (0..plan.qp.v.len()).step_by(10) {
-        eprintln!("tau {:.0} v {:.2} gap {:.2} F {:.0} B {:.0}", plan.qp.tau[k], plan.qp.v[k], plan.qp.gap[k],
-          plan.qp.traction_n.get(k).copied().unwrap_or(0.0), plan.qp.brake_n.get(k).copied().unwrap_or(0.0));
-    }
+    eprintln!("{:?}", mpc.status());
 }

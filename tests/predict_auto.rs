@@ -9,7 +9,10 @@ use leadpredict::road::Road;
 use leadpredict::sensor::{SensorConfig, Sensors};
 use leadpredict::vehicle::{presets, Truck};
 
-const ROAD: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/roads/vecto301_long_haul_10m.csv");
+const ROAD: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/scenarios/roads/vecto301_long_haul_10m.csv"
+);
 const TRAIN_S: f64 = 1200.0;
 
 /// (time, position, measured speed) every second of a leader driven by `kind`.
@@ -25,7 +28,11 @@ fn leader_samples(road: &Road, kind: ControllerKind, seed: u64) -> Vec<Observati
         if k % 10 == 0 {
             let t = k as f64 * dt;
             let r = sensors.radar(t, 1.0, Some((50.0, truck.v)));
-            out.push(Observation { t, s: truck.s, v: r.relative_speed_mps });
+            out.push(Observation {
+                t,
+                s: truck.s,
+                v: r.relative_speed_mps,
+            });
         }
         let cmd = ctrl.command(&truck, road, k as f64 * dt, dt);
         truck.step(road, &cmd, dt);

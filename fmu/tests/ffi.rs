@@ -58,8 +58,17 @@ fn instantiate(name: &str, guid: &str) -> Fmu {
     }
 }
 
+/// A truck driven by its own cruise control.
 fn truck() -> Fmu {
-    instantiate("truck", &leadpredict_fmu::models::truck::DEFINITION.guid())
+    let f = instantiate("truck", &leadpredict_fmu::models::truck::DEFINITION.guid());
+    use_cruise_control(&f);
+    f
+}
+
+fn use_cruise_control(f: &Fmu) {
+    let cc = CString::new("cc").unwrap();
+    let value = [cc.as_ptr()];
+    assert_eq!(unsafe { fmi2SetString(f.c, &vr::CONTROLLER, 1, value.as_ptr()) }, Status::Ok);
 }
 
 fn get_real(f: &Fmu, r: u32) -> (Status, f64) {
@@ -147,6 +156,7 @@ fn bad_values_are_refused_and_put_the_instance_in_error() {
         assert_eq!(fmi2DoStep(f.c, 0.0, 1.0, FMI2_TRUE), Status::Error, "{bad}");
         // Reset brings it back.
         assert_eq!(fmi2Reset(f.c), Status::Ok);
+        use_cruise_control(&f);
         initialize(&f);
         assert_eq!(run(&f, 2).len(), 2);
     }
@@ -241,8 +251,9 @@ fn reset_reproduces_the_first_run() {
     initialize(&f);
     let first = run(&f, 15);
     assert_eq!(fmi2Reset(f.c), Status::Ok);
-    // Reset restores start values: v0 is back at its default, so set it again.
+    // Reset restores start values: set the parameters again.
     assert_eq!(get_real(&f, vr::V0).0, Status::Error, "get is not allowed when instantiated");
+    use_cruise_control(&f);
     assert_eq!(set_real(&f, vr::V0, 18.0), Status::Ok);
     initialize(&f);
     assert_eq!(run(&f, 15), first);

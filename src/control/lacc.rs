@@ -417,3 +417,65 @@ impl TargetController for LookAheadCruiseControl {
         self.next_plan_t = f64::NEG_INFINITY;
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::road::RoadBuilder;
+    use crate::vehicle::presets;
+
+    fn model<'a>(params: &'a TruckParams, road: &'a Road) -> Lookahead<'a> {
+        let sp = SetSpeeds::default();
+        Lookahead {
+            params,
+            road,
+            ds: 20.0,
+            steps: 150,
+            v_cc: sp.v_cc,
+            v_dhsc: sp.v_dhsc,
+        }
+    }
+
+    #[test]
+    fn lookahead_cruise_holds_on_flat_and_brakes_on_steep_descent() {
+        let params = presets::vecto40t();
+        let v_cc = SetSpeeds::default().v_cc;
+        let cruise = Policy::Cruise {
+            v_ref: v_cc,
+            until_m: f64::INFINITY,
+        };
+        let flat = RoadBuilder::new("flat", 10.0).flat(4000.0).build();
+        let out = model(&params, &flat).run(0.0, v_cc, cruise);
+        assert_eq!(out.brake_j, 0.0);
+        assert!((out.min_v - v_cc).abs() < 1e-9 && (out.peak - v_cc).abs() < 1e-9);
+        // 3 km at -4 %: the brakes must absorb roughly the potential energy minus the losses.
+        let descent = RoadBuilder::new("d", 10.0).ramp(3000.0, -0.04).build();
+        let out = model(&params, &descent).run(0.0, v_cc, cruise);
+        let potential = params.k_g() * 0.04 * 3000.0;
+        assert!(
+            out.brake_j > 0.3 * potential && out.brake_j < potential,
+            "{}",
+            out.brake_j
+        );
+    }
+
+    #[test]
+    fn coasting_on_flat_road_never_rises() {
+        let params = presets::thesis();
+        let sp = SetSpeeds::default();
+        let flat = RoadBuilder::new("flat", 10.0).flat(4000.0).build();
+        let out = model(&params, &flat).run(
+            0.0,
+            sp.v_cc,
+            Policy::Coast {
+                after_m: 0.0,
+                floor: sp.v_cc - 5.0,
+            },
+        );
+        assert!(!out.rises_above_cc);
+        assert!(
+            (out.min_v - (sp.v_cc - 5.0)).abs() < 1e-9,
+            "the engine holds the floor"
+        );
+    }
+}

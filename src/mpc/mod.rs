@@ -78,8 +78,8 @@ impl Default for MpcConfig {
             leader_length_m: 0.0,
             horizon_s: 150.0,
             dt_s: 1.0,
-            fine_horizon_s: 150.0,
-            coarse_dt_s: 1.0,
+            fine_horizon_s: 20.0,
+            coarse_dt_s: 4.0,
             solve_interval_s: 1.0,
             v_max_mps: 25.0,
             weights: MpcWeights::default(),
@@ -91,17 +91,21 @@ impl Default for MpcConfig {
             emergency_floor_m: 2.0,
             emergency_exit_margin_m: 2.0,
             max_iter: 60,
-            tolerance: 1e-7,
+            tolerance: 1e-6,
         }
     }
 }
 
 impl MpcConfig {
-    /// The plain formulation: 150 uniform steps of 1 s.
+    /// The plain formulation: 150 uniform steps of 1 s at clarabel's default tolerance (1e-8).
+    /// The default config is the structure-exploiting variant: 1 s steps over the first 20 s
+    /// (where the applied input and the safety constraint live), 4 s steps after (hills and the
+    /// leader's slow speed changes), 53 steps in all, solved to 1e-6.
     pub fn full_resolution() -> MpcConfig {
         MpcConfig {
             fine_horizon_s: 150.0,
             coarse_dt_s: 1.0,
+            tolerance: 1e-8,
             ..MpcConfig::default()
         }
     }
@@ -448,7 +452,10 @@ impl MpcFollower {
         }
         let stop = v0 / a;
         let tt = dt.min(stop);
-        (seen.obs.s + v0 * tt - 0.5 * a * tt * tt, (v0 - a * dt).max(0.0))
+        (
+            seen.obs.s + v0 * tt - 0.5 * a * tt * tt,
+            (v0 - a * dt).max(0.0),
+        )
     }
 
     fn build_instance(&mut self, input: &FollowerInput, truck: &Truck) -> Option<QpInstance> {
@@ -632,7 +639,8 @@ impl FollowerController for MpcFollower {
         let had_emergency = self.in_emergency;
         self.in_emergency = fallback == Some(FallbackReason::GapBelowSafe);
         // Solve on the solve grid, and at once when the emergency law hands back.
-        if leader.is_some() && (t + 1e-9 >= self.next_solve_t || (had_emergency && !self.in_emergency))
+        if leader.is_some()
+            && (t + 1e-9 >= self.next_solve_t || (had_emergency && !self.in_emergency))
         {
             self.next_solve_t = t + self.config.solve_interval_s;
             if let Some(reason) = self.solve(input, truck) {

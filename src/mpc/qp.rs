@@ -405,7 +405,7 @@ impl MpcQp {
     fn clarabel_settings(&self) -> DefaultSettings<f64> {
         let tol = self.settings.tolerance;
         DefaultSettingsBuilder::default()
-            .verbose(std::env::var_os("MPC_QP_VERBOSE").is_some())
+            .verbose(false)
             .presolve_enable(false)
             .max_iter(self.settings.max_iter)
             .tol_gap_abs(tol)
@@ -425,7 +425,9 @@ impl MpcQp {
         ];
         vecs.iter()
             .all(|v| !v.is_empty() && v.iter().all(|x| x.is_finite()))
-            && [inst.v0, inst.s0, inst.u_prev_n].iter().all(|x| x.is_finite())
+            && [inst.v0, inst.s0, inst.u_prev_n]
+                .iter()
+                .all(|x| x.is_finite())
             && inst.sample_dt_s.is_finite()
             && inst.sample_dt_s > 0.0
             && inst.gear < self.params.n_gears()
@@ -434,9 +436,15 @@ impl MpcQp {
     fn on_grid(&self, inst: &QpInstance) -> OnGrid {
         let tau = &self.grid.tau;
         OnGrid {
-            leader_rear_s: tau.iter().map(|&t| inst.leader_at(&inst.leader_rear_s, t)).collect(),
+            leader_rear_s: tau
+                .iter()
+                .map(|&t| inst.leader_at(&inst.leader_rear_s, t))
+                .collect(),
             leader_v: tau.iter().map(|&t| inst.at(&inst.leader_v, t)).collect(),
-            leader_safe_s: tau.iter().map(|&t| inst.leader_at(&inst.leader_safe_s, t)).collect(),
+            leader_safe_s: tau
+                .iter()
+                .map(|&t| inst.leader_at(&inst.leader_safe_s, t))
+                .collect(),
             nominal_v: tau.iter().map(|&t| inst.at(&inst.nominal_v, t)).collect(),
         }
     }

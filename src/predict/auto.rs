@@ -37,7 +37,10 @@ pub struct AutoPredictor {
 
 impl AutoPredictor {
     pub fn new(road: RoadMap) -> Self {
-        Self::with_predictors(Box::new(SwitchedArx::new(road.clone())), SwitchedGreybox::new(road))
+        Self::with_predictors(
+            Box::new(SwitchedArx::new(road.clone())),
+            SwitchedGreybox::new(road),
+        )
     }
 
     pub fn with_predictors(cc: Box<dyn Predictor>, lacc: SwitchedGreybox) -> Self {
@@ -112,7 +115,10 @@ impl Predictor for AutoPredictor {
         }
         // Checked predictions only while no downhill has decided the question.
         let (a, b) = self.lacc.lookahead_evidence();
-        if a + b == 0 && obs.t >= self.next_check_t && self.cc.is_trained() && self.lacc.is_trained()
+        if a + b == 0
+            && obs.t >= self.next_check_t
+            && self.cc.is_trained()
+            && self.lacc.is_trained()
         {
             let h = Horizon {
                 length_s: CHECK_AHEAD_S,

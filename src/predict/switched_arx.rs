@@ -10,11 +10,14 @@
 //! 4. Prediction (5.2.4): `v_CC` plus both model outputs, saturated at the `v_DHSC` estimate (5.2.2,
 //!    the largest smoothed speed seen).
 //!
-//! Beyond the thesis (each measured on the long-haul scenario, see `study blackbox`):
-//! `InputTransform::Excess` feeds the angle in excess of the threshold (the force that drives the
-//! deviation starts from zero at the threshold instead of jumping), and `dhsc_state` feeds the
-//! saturated speed back into the downhill model (DHSC as a state, so the speed leaves `v_DHSC`
-//! when the downhill ends instead of when the unsaturated model would have come back down).
+//! `SwitchedArxConfig::thesis()` is that method. The default improves on it where a gain was
+//! measured on the long-haul scenario (`study blackbox`): the set speed is the mode of the
+//! smoothed level-road speeds (the mean is biased by recoveries after hills), v_DHSC the plateau
+//! the brake loop holds (the max is the onset overshoot plus noise), and the two ARX(4,4,1)
+//! models (with an intercept) drive one speed-offset state, the uphill one while below v_CC and
+//! the downhill one while above it, fitted on the (smoothed) samples of their regime with the
+//! signed angle as input ([`Structure::SignedState`]); the thresholds follow from the fits.
+//! Options kept for comparison: `InputTransform::Excess`, `dhsc_state`, `threshold_search`.
 //!
 //! Online: 1 s samples in a bounded store, refitted every `refit_every` samples; trajectories
 //! integrate the predicted speed along the road map.
@@ -91,7 +94,7 @@ impl Default for SwitchedArxConfig {
             alpha_up: ALPHA_UP,
             k_sigma: 3.0,
             min_level_samples: 60,
-            smooth_half: 2,
+            smooth_half: 3,
             input: InputTransform::Excess,
             dhsc_state: true,
             robust_set_speed: true,
@@ -168,6 +171,11 @@ impl SwitchedArx {
 
     pub fn model(&self) -> Option<&SwitchedArxModel> {
         self.model.as_ref()
+    }
+
+    /// Number of 1 s samples held (bounded by `capacity`).
+    pub fn stored_samples(&self) -> usize {
+        self.store.len()
     }
 
     fn down_input(&self, alpha: f64, alpha_d: f64) -> f64 {
@@ -294,6 +302,12 @@ impl SwitchedArx {
                 .or_else(|| old.as_ref().and_then(|m| m.signed.clone())),
         };
         let (mut alpha_d, mut alpha_u) = (alpha_d, alpha_u);
+        if let Some(sm) = &signed {
+            // The angle where each regime's deviation rate changes sign (at zero offset).
+            // Leaving the set speed is gated by the level interval (no truck does it there).
+            alpha_d = Some((-sm.down_intercept / sm.down.b.iter().sum::<f64>()).min(c.alpha_down));
+            alpha_u = Some((-sm.up_intercept / sm.up.b.iter().sum::<f64>()).max(c.alpha_up));
+        }
         let (down, up);
         if c.structure == Structure::SignedState {
             // The regime models carry the thresholds; the additive ones are not needed.
@@ -377,6 +391,13 @@ impl SwitchedArx {
     }
 }
 
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Regime {
+    Held,
+    Down,
+    Up,
+}
+
 impl SwitchedArx {
     fn predict_signed(
         &self,
@@ -401,27 +422,40 @@ impl SwitchedArx {
             .map(|s| road.angle(s))
             .collect();
         let span = (m.v_dhsc - m.v_cc).max(0.0);
-        // Offsets within the noise band count as "at the set speed".
-        let band = m.sigma_cc;
+        // A start offset within the noise band counts as "held at the set speed".
+        let band = 2.0 * m.sigma_cc;
+        let mut regime = if y[0] > band {
+            Regime::Down
+        } else if y[0] < -band {
+            Regime::Up
+        } else {
+            y.iter_mut().for_each(|x| *x = 0.0);
+            Regime::Held
+        };
         integrate(obs.t, obs.s, obs.v, self.config.dt, horizon, |s_prev, k| {
             if k > 1 {
                 u.insert(0, road.angle(s_prev));
                 u.truncate(nu);
             }
-            let prev = y[0];
             let d = sm.down.step(&y, f64::NAN, &u) + sm.down_intercept;
             let w = sm.up.step(&y, f64::NAN, &u) + sm.up_intercept;
-            let next = if prev > band {
-                d.clamp(0.0, span)
-            } else if prev < -band {
-                w.min(0.0)
-            } else if d > band {
-                d.min(span)
-            } else if w < -band {
-                w
-            } else {
-                // Held at the set speed: relax the noisy start offset to zero.
-                0.0
+            let next = match regime {
+                Regime::Down if d > 0.0 => d.min(span),
+                Regime::Up if w < 0.0 => w,
+                Regime::Down | Regime::Up => {
+                    regime = Regime::Held;
+                    0.0
+                }
+                // Leaving the set speed needs a road beyond the level interval (5.3)-(5.5).
+                Regime::Held if d > 0.0 && u[0] < self.config.alpha_down => {
+                    regime = Regime::Down;
+                    d.min(span)
+                }
+                Regime::Held if w < 0.0 && u[0] > self.config.alpha_up => {
+                    regime = Regime::Up;
+                    w
+                }
+                Regime::Held => 0.0,
             };
             y.insert(0, next);
             y.truncate(ny);
@@ -456,14 +490,16 @@ fn fit_signed(
             if !(is_down || is_up) {
                 continue;
             }
+            // The smoothed speed: noise on the regressors would bias the AR part (errors in
+            // variables) away from the integrator the physics has.
             for k in 0..orders.na {
-                row[k] = -(v[i - 1 - k] - v_cc);
+                row[k] = -(vs[i - 1 - k] - v_cc);
             }
             for j in 0..orders.nb {
                 row[orders.na + j] = alpha[i - orders.nk - j];
             }
             row[n - 1] = 1.0;
-            let target = v[i] - v_cc;
+            let target = vs[i] - v_cc;
             if is_down {
                 down.add(&row, target);
             } else {

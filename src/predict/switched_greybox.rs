@@ -31,6 +31,9 @@ use super::{ConstantSpeed, Estimates, Horizon, Observation, Predictor, RoadMap, 
 use crate::control::ControllerKind;
 use crate::sysid::peaks::moving_average;
 
+/// A time span (start, end) [s].
+pub type Span = (f64, f64);
+
 /// How the start of coasting before a downhill is predicted.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum StartModel {
@@ -128,7 +131,9 @@ impl SegmentFit {
         }
         let (v_min, v_max) = samples
             .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), q| (a.min(q.v), b.max(q.v)));
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), q| {
+                (a.min(q.v), b.max(q.v))
+            });
         Some(SegmentFit {
             sxx,
             sxy,
@@ -146,7 +151,12 @@ impl SegmentFit {
     /// enters as `-g * m / m_tot` with rotating inertia adding at most a few tens of percent to
     /// the mass. Segments too short to pin the coefficient down are kept.
     fn plausible(&self, noise_std: f64) -> bool {
-        let m = Matrix2::new(self.sxx[(0, 0)], self.sxx[(0, 1)], self.sxx[(1, 0)], self.sxx[(1, 1)]);
+        let m = Matrix2::new(
+            self.sxx[(0, 0)],
+            self.sxx[(0, 1)],
+            self.sxx[(1, 0)],
+            self.sxx[(1, 1)],
+        );
         let Some(inv) = m.try_inverse() else {
             return true;
         };
@@ -250,8 +260,14 @@ pub enum StartRule {
     /// `max_dip`: the deepest dip observed (the leader's floor speed below v_CC) [m/s].
     /// `skip_deep`: a downhill that would need a deeper dip is taken without coasting (braking is
     /// unavoidable there), instead of with the deepest dip.
-    PeakTarget { v_peak: f64, max_dip: f64, skip_deep: bool },
-    AffineStartTime { c: [f64; 3] },
+    PeakTarget {
+        v_peak: f64,
+        max_dip: f64,
+        skip_deep: bool,
+    },
+    AffineStartTime {
+        c: [f64; 3],
+    },
     None,
 }
 
@@ -326,14 +342,18 @@ impl SwitchedGreybox {
     }
 
     /// Time spans of the kept coast and drive segments (diagnostics).
-    pub fn segment_spans(&self) -> (Vec<(f64, f64)>, Vec<(f64, f64)>) {
+    pub fn segment_spans(&self) -> (Vec<Span>, Vec<Span>) {
         let span = |q: &VecDeque<SegmentFit>| q.iter().map(|f| (f.t0, f.t1)).collect();
         (span(&self.coast_segments), span(&self.drive_segments))
     }
 
     /// Learned (coast, drive, downhill profile) segments currently kept.
     pub fn segment_counts(&self) -> (usize, usize, usize) {
-        (self.coast_segments.len(), self.drive_segments.len(), self.events.len())
+        (
+            self.coast_segments.len(),
+            self.drive_segments.len(),
+            self.events.len(),
+        )
     }
 
     /// Estimated radar speed noise [m/s].
@@ -380,7 +400,11 @@ impl SwitchedGreybox {
             sw += c;
             sv += c * (i as f64 + 0.5) * HIST_BIN;
         }
-        let v_cc = if sw > 0.0 { sv / sw } else { (mode as f64 + 0.5) * HIST_BIN };
+        let v_cc = if sw > 0.0 {
+            sv / sw
+        } else {
+            (mode as f64 + 0.5) * HIST_BIN
+        };
 
         // v_DHSC: a local maximum in the top 10 % of all speeds, else the highest speed seen.
         let h = &self.speed_histogram;
@@ -400,7 +424,7 @@ impl SwitchedGreybox {
         let mut best: Option<(usize, f64)> = None;
         for i in min_bin.max(1)..top.min(smooth.len() - 1) {
             let c = smooth[i];
-            if c > smooth[i - 1] && c >= smooth[i + 1] && best.map_or(true, |b| c > b.1) {
+            if c > smooth[i - 1] && c >= smooth[i + 1] && best.is_none_or(|b| c > b.1) {
                 best = Some((i, c));
             }
         }
@@ -512,7 +536,11 @@ impl SwitchedGreybox {
                     i += if joined { 2 } else { 1 };
                     continue;
                 }
-                push_capped(&mut self.coast_segments, fit.unwrap(), self.config.max_segments);
+                push_capped(
+                    &mut self.coast_segments,
+                    fit.unwrap(),
+                    self.config.max_segments,
+                );
                 // The profile, for the start rule.
                 let (dip, lead_s) = if joined {
                     let mut k = a;
@@ -610,8 +638,7 @@ impl SwitchedGreybox {
             }
         };
         let affine_rule = || -> Option<StartRule> {
-            let dips: Vec<&DownhillEvent> =
-                self.events.iter().filter(|e| e.dip > m.band).collect();
+            let dips: Vec<&DownhillEvent> = self.events.iter().filter(|e| e.dip > m.band).collect();
             // Three coefficients from few profiles overfit (the thesis found it too crude).
             if dips.len() < 8 {
                 return None;
@@ -640,16 +667,17 @@ impl SwitchedGreybox {
                 if self.events.is_empty() {
                     return StartRule::Symmetric;
                 }
+                // No look-ahead first: another rule must explain the dips strictly better.
                 let mut candidates = vec![
+                    StartRule::None,
                     StartRule::Symmetric,
                     peak_rule(true),
                     peak_rule(false),
-                    StartRule::None,
                 ];
                 if let Some(r) = affine_rule() {
                     candidates.push(r);
                 }
-                let mut best = (StartRule::Symmetric, f64::INFINITY);
+                let mut best = (StartRule::None, f64::INFINITY);
                 for rule in candidates {
                     let err: f64 = self
                         .events
@@ -674,15 +702,14 @@ impl SwitchedGreybox {
     fn coast_gain(&self, coast: &ModeModel, m: &GreyboxModel, s_rise: f64) -> f64 {
         let ds = self.config.ds_m;
         let (mut w, mut w_max) = (0.0f64, 0.0f64);
-        let mut k = self.cell(s_rise);
-        for _ in 0..2000 {
-            let a = coast.accel(self.cell_angle[k], m.v_cc);
-            w += a * ds;
+        let k0 = self.cell(s_rise);
+        let k1 = (k0 + 2000).min(self.cell_angle.len());
+        for &angle in &self.cell_angle[k0..k1] {
+            w += coast.accel(angle, m.v_cc) * ds;
             w_max = w_max.max(w);
-            if w < 0.0 || k + 1 >= self.cell_angle.len() {
+            if w < 0.0 {
                 break;
             }
-            k += 1;
         }
         w_max
     }
@@ -736,7 +763,10 @@ impl SwitchedGreybox {
                     let gain = 0.5 * w_max;
                     let (slope, height) = {
                         let (sa, sp) = self.cell_span(k, kp);
-                        (self.path_angle(sa, sp), self.road.elevation(sa) - self.road.elevation(sp))
+                        (
+                            self.path_angle(sa, sp),
+                            self.road.elevation(sa) - self.road.elevation(sp),
+                        )
                     };
                     let dip = predicted_dip(m.rule, m, gain, slope, height, &coast);
                     if dip > 0.0 {
@@ -746,8 +776,8 @@ impl SwitchedGreybox {
                         let mut ks = k;
                         match m.rule {
                             StartRule::AffineStartTime { c } => {
-                                let lead = (c[0] * slope + c[1] * height + c[2])
-                                    .clamp(0.0, m.max_lead_s);
+                                let lead =
+                                    (c[0] * slope + c[1] * height + c[2]).clamp(0.0, m.max_lead_s);
                                 let cells = (lead * (m.v_cc - 0.5 * dip) / ds) as usize;
                                 ks = k.saturating_sub(cells).max(prev_end);
                             }
@@ -957,7 +987,14 @@ impl Predictor for SwitchedGreybox {
             return Trajectory::default();
         };
         let fallback = || {
-            ConstantSpeed::from_observation(&Observation { t: t0, s: s0, v: v0 }, horizon)
+            ConstantSpeed::from_observation(
+                &Observation {
+                    t: t0,
+                    s: s0,
+                    v: v0,
+                },
+                horizon,
+            )
         };
         let Some(m) = self.model.filter(|_| self.is_trained()) else {
             return fallback();
@@ -1019,7 +1056,11 @@ impl Predictor for SwitchedGreybox {
         Estimates {
             v_cc: self.model.map(|m| m.v_cc),
             v_dhsc: self.model.map(|m| m.v_dhsc),
-            controller: if self.events.is_empty() { None } else { controller },
+            controller: if self.events.is_empty() {
+                None
+            } else {
+                controller
+            },
         }
     }
 

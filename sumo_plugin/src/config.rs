@@ -332,12 +332,9 @@ time_gap_s = 1.5
     #[test]
     fn bad_files_name_file_and_field() {
         let p = Path::new("s.toml");
-        let e = Config::parse(
-            &GOOD.replace("time_gap_s", "time_gapp_s"),
-            p,
-        )
-        .unwrap_err()
-        .to_string();
+        let e = Config::parse(&GOOD.replace("time_gap_s", "time_gapp_s"), p)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("s.toml") && e.contains("time_gapp_s"), "{e}");
         let e = Config::parse(&GOOD.replace("\"acc\"", "\"pid\""), p)
             .unwrap_err()
@@ -346,7 +343,10 @@ time_gap_s = 1.5
         let e = Config::parse(&GOOD.replace("v_cc_kmh = 80", "v_cc_kmh = 90"), p)
             .unwrap_err()
             .to_string();
-        assert!(e.contains("[types.lead]") && e.contains("v_dhsc_kmh"), "{e}");
+        assert!(
+            e.contains("[types.lead]") && e.contains("v_dhsc_kmh"),
+            "{e}"
+        );
         let e = Config::parse(&format!("truck = \"bus\"\n{GOOD}"), p)
             .unwrap_err()
             .to_string();

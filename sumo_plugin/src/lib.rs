@@ -6,8 +6,8 @@
 //! - [`config`]: the scenario file (which vTypes are controlled and how);
 //! - [`plugin`]: the co-simulation loop and its per-truck results.
 
-mod ffi;
 pub mod config;
+mod ffi;
 pub mod plugin;
 pub mod route;
 pub mod sumo;

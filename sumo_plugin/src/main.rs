@@ -10,7 +10,10 @@ use leadpredict_sumo::config::Config;
 use leadpredict_sumo::plugin::{write_outputs, Runner};
 
 #[derive(Parser)]
-#[command(version, about = "Trucks in SUMO driven by leadpredict's truck model and controllers")]
+#[command(
+    version,
+    about = "Trucks in SUMO driven by leadpredict's truck model and controllers"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Cmd,

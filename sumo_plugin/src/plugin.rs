@@ -49,7 +49,12 @@ pub enum RunError {
 /// Builds a follower controller for a vehicle type. The default handles `acc`; the MPC follower
 /// plugs in through [`Runner::with_follower_factory`] until it is wired in by default.
 pub type FollowerFactory = Box<
-    dyn Fn(&str, &TypeControl, &Arc<Road>, &TruckParams) -> Result<Box<dyn FollowerController>, String>,
+    dyn Fn(
+        &str,
+        &TypeControl,
+        &Arc<Road>,
+        &TruckParams,
+    ) -> Result<Box<dyn FollowerController>, String>,
 >;
 
 /// The gap-law ACC with a constant-time-gap spacing policy, and a speed cap (a truck does not
@@ -85,7 +90,11 @@ impl FollowerController for TimeGapAcc {
         if v < self.max_speed - 0.5 {
             return follow;
         }
-        let cap = accel_command(truck, road.angle(input.gps.position_m), 0.5 * (self.max_speed - v));
+        let cap = accel_command(
+            truck,
+            road.angle(input.gps.position_m),
+            0.5 * (self.max_speed - v),
+        );
         if net_force(truck, &cap) < net_force(truck, &follow) {
             cap
         } else {
@@ -272,7 +281,11 @@ impl Controlled {
             end_s,
             arrived,
             distance_m: distance,
-            mean_speed_kmh: if duration > 0.0 { distance / duration * 3.6 } else { 0.0 },
+            mean_speed_kmh: if duration > 0.0 {
+                distance / duration * 3.6
+            } else {
+                0.0
+            },
             fuel_model_g: self.truck.fuel_g,
             fuel_model_l_per_100km: per_100km(self.truck.fuel_g),
             fuel_sumo_g: self.fuel_sumo_g,
@@ -339,7 +352,13 @@ impl Runner {
         self
     }
 
-    fn brain(&self, vtype: &str, control: &TypeControl, road: &Arc<Road>, params: &TruckParams) -> Result<Brain, RunError> {
+    fn brain(
+        &self,
+        vtype: &str,
+        control: &TypeControl,
+        road: &Arc<Road>,
+        params: &TruckParams,
+    ) -> Result<Brain, RunError> {
         Ok(match *control {
             TypeControl::Cc { acc_time_gap_s, .. } | TypeControl::Lacc { acc_time_gap_s, .. } => {
                 let speeds = control.set_speeds().expect("targets have set speeds");
@@ -353,7 +372,9 @@ impl Runner {
                     acc: TimeGapAcc::new(acc_time_gap_s, 5.0, speeds.v_cc, speeds.v_dhsc),
                 }
             }
-            _ => Brain::Follower((self.follower_factory)(vtype, control, road, params).map_err(RunError::Setup)?),
+            _ => Brain::Follower(
+                (self.follower_factory)(vtype, control, road, params).map_err(RunError::Setup)?,
+            ),
         })
     }
 
@@ -569,11 +590,19 @@ impl Runner {
         Ok(RunSummary {
             scenario: cfg.source.display().to_string(),
             sumocfg: sumocfg.display().to_string(),
-            backend: if crate::sumo::is_libsumo() { "libsumo" } else { "libtraci" },
+            backend: if crate::sumo::is_libsumo() {
+                "libsumo"
+            } else {
+                "libtraci"
+            },
             sim_time_s: t,
             steps,
             wall_time_s,
-            real_time_factor: if wall_time_s > 0.0 { t / wall_time_s } else { f64::INFINITY },
+            real_time_factor: if wall_time_s > 0.0 {
+                t / wall_time_s
+            } else {
+                f64::INFINITY
+            },
             controlled_trucks: done.len(),
             collisions,
             trucks: done,
@@ -589,11 +618,15 @@ pub fn write_outputs(summary: &RunSummary, dir: &Path) -> Result<(), RunError> {
     let json = serde_json::to_string_pretty(summary).expect("summary serialises");
     std::fs::write(&json_path, json + "\n").map_err(io(json_path.clone()))?;
     let csv_path = dir.join("trucks.csv");
-    let mut w = csv::Writer::from_path(&csv_path)
-        .map_err(|e| RunError::Output { file: csv_path.clone(), source: e.into() })?;
+    let mut w = csv::Writer::from_path(&csv_path).map_err(|e| RunError::Output {
+        file: csv_path.clone(),
+        source: e.into(),
+    })?;
     for truck in &summary.trucks {
-        w.serialize(truck)
-            .map_err(|e| RunError::Output { file: csv_path.clone(), source: e.into() })?;
+        w.serialize(truck).map_err(|e| RunError::Output {
+            file: csv_path.clone(),
+            source: e.into(),
+        })?;
     }
     w.flush().map_err(io(csv_path))?;
     Ok(())

@@ -139,9 +139,8 @@ impl Sumo {
         let started = (|| {
             let cargs: Vec<CString> = args.iter().map(|a| c(a.as_ref())).collect::<Result<_>>()?;
             let ptrs: Vec<*const c_char> = cargs.iter().map(|a| a.as_ptr()).collect();
-            let binary = std::env::var("LEADPREDICT_SUMO_BINARY").unwrap_or_else(|_| {
-                sumo_home().join("bin/sumo").to_string_lossy().into_owned()
-            });
+            let binary = std::env::var("LEADPREDICT_SUMO_BINARY")
+                .unwrap_or_else(|_| sumo_home().join("bin/sumo").to_string_lossy().into_owned());
             let binary = c(&binary)?;
             // SAFETY: pointers stay valid for the call.
             check(unsafe { ffi::lp_simulation_start(binary.as_ptr(), ptrs.as_ptr(), ptrs.len()) })
@@ -206,7 +205,9 @@ impl Sumo {
         let (a, b) = (c(edge1)?, c(edge2)?);
         let mut d = 0.0;
         // SAFETY: valid C strings and out pointer.
-        check(unsafe { ffi::lp_simulation_distance_road(a.as_ptr(), pos1, b.as_ptr(), pos2, &mut d) })?;
+        check(unsafe {
+            ffi::lp_simulation_distance_road(a.as_ptr(), pos1, b.as_ptr(), pos2, &mut d)
+        })?;
         Ok(d)
     }
 
@@ -253,7 +254,9 @@ impl Sumo {
         let mut out: *const c_char = std::ptr::null();
         let mut gap = 0.0;
         // SAFETY: valid pointers; `out` points into the shim's buffer on success.
-        check(unsafe { ffi::lp_vehicle_leader(id.as_ptr(), range_m, &mut found, &mut out, &mut gap) })?;
+        check(unsafe {
+            ffi::lp_vehicle_leader(id.as_ptr(), range_m, &mut found, &mut out, &mut gap)
+        })?;
         if found == 0 {
             return Ok(None);
         }

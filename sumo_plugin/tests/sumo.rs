@@ -14,7 +14,10 @@ fn lock() -> std::sync::MutexGuard<'static, ()> {
 }
 
 fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .unwrap()
+        .to_path_buf()
 }
 
 fn scenario(name: &str) -> PathBuf {
@@ -75,7 +78,9 @@ fn slope_and_elevation_match_profile() {
             continue;
         }
         // SUMO 1.28 reports the slope between the back and the front bumper.
-        let expected = ((shape_z(x) - shape_z(x - length)) / length).atan().to_degrees();
+        let expected = ((shape_z(x) - shape_z(x - length)) / length)
+            .atan()
+            .to_degrees();
         worst_slope = worst_slope.max((slope - expected).abs());
         worst_z = worst_z.max((z - meta.profile.elevation(meta.start + x)).abs());
         // The plugin's own slope map (from the lane shapes) agrees with SUMO at its route position.
@@ -84,7 +89,11 @@ fn slope_and_elevation_match_profile() {
             &sumo.road_id(veh).unwrap(),
             sumo.lane_position(veh).unwrap(),
         );
-        let map_slope = geom.road().mean_grade(s_route - length, s_route).atan().to_degrees();
+        let map_slope = geom
+            .road()
+            .mean_grade(s_route - length, s_route)
+            .atan()
+            .to_degrees();
         worst_map = worst_map.max((map_slope - slope).abs());
         slopes.push(slope);
         samples += 1;
@@ -93,12 +102,23 @@ fn slope_and_elevation_match_profile() {
     assert!(samples > 5000, "truck sampled only {samples} times");
     // Heights are written with 1 mm resolution and the back bumper is placed 16.5 m behind in x
     // rather than along the slope (4 cm at 7 %): together well under 0.02 deg.
-    assert!(worst_slope < 0.02, "getSlope differs from the profile by {worst_slope} deg");
+    assert!(
+        worst_slope < 0.02,
+        "getSlope differs from the profile by {worst_slope} deg"
+    );
     // Linear interpolation between 50 m points differs from the 10 m-bin profile by at most
     // (grade change) x (segment) / 4 ~ 0.06 x 50 / 4 = 0.75 m.
-    assert!(worst_z < 0.75, "height differs from the profile by {worst_z} m");
-    assert!(worst_map < 0.02, "route slope map differs from getSlope by {worst_map} deg");
-    let (lo, hi) = slopes.iter().fold((f64::MAX, f64::MIN), |(l, h), &s| (l.min(s), h.max(s)));
+    assert!(
+        worst_z < 0.75,
+        "height differs from the profile by {worst_z} m"
+    );
+    assert!(
+        worst_map < 0.02,
+        "route slope map differs from getSlope by {worst_map} deg"
+    );
+    let (lo, hi) = slopes
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(l, h), &s| (l.min(s), h.max(s)));
     // The hilly slice has grades of several percent both ways.
     assert!(lo < -2.0 && hi > 2.0, "slopes only span {lo}..{hi} deg");
 }
@@ -118,7 +138,9 @@ fn hilly20_end_to_end() {
     for t in &summary.trucks {
         assert!(t.arrived, "{} did not reach the end", t.id);
         assert!(t.distance_m > 19_900.0, "{}: {} m", t.id, t.distance_m);
-        let gap = t.min_gap_m.expect("every truck has traffic ahead at some point");
+        let gap = t
+            .min_gap_m
+            .expect("every truck has traffic ahead at some point");
         assert!(gap > MIN_SAFE_GAP_M, "{}: min gap {gap} m", t.id);
         if t.controller == "acc" && t.leader_changes <= 1 {
             // A follower that only ever had its platoon leader ahead holds its 1.5 s time gap
@@ -129,8 +151,18 @@ fn hilly20_end_to_end() {
         // HBEFA4's documented fit error is about 29 %; our truck is VECTO's generic 40 t, not
         // HBEFA's fleet average, so allow 40 %.
         let rel = (t.fuel_model_g - t.fuel_sumo_g).abs() / t.fuel_sumo_g;
-        assert!(rel < 0.4, "{}: model {} g vs HBEFA4 {} g", t.id, t.fuel_model_g, t.fuel_sumo_g);
-        assert_eq!(t.sumo_speed_overrides, 0, "{}: SUMO had to correct our speed", t.id);
+        assert!(
+            rel < 0.4,
+            "{}: model {} g vs HBEFA4 {} g",
+            t.id,
+            t.fuel_model_g,
+            t.fuel_sumo_g
+        );
+        assert_eq!(
+            t.sumo_speed_overrides, 0,
+            "{}: SUMO had to correct our speed",
+            t.id
+        );
     }
 }
 
@@ -146,6 +178,12 @@ fn unknown_vtype_is_reported() {
     );
     let cfg = Config::parse(&text, Path::new("bad.toml")).unwrap();
     let err = Runner::new(cfg).run().unwrap_err().to_string();
-    assert!(err.contains("bad.toml") && err.contains("[types.no_such_truck]"), "{err}");
-    assert!(err.contains("truck_follower"), "lists the known types: {err}");
+    assert!(
+        err.contains("bad.toml") && err.contains("[types.no_such_truck]"),
+        "{err}"
+    );
+    assert!(
+        err.contains("truck_follower"),
+        "lists the known types: {err}"
+    );
 }

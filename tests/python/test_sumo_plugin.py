@@ -6,7 +6,6 @@ The plugin binary is built with cargo (CARGO_TARGET_DIR is honoured).
 
 import json
 import os
-import re
 import subprocess
 from pathlib import Path
 

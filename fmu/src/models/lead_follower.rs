@@ -137,6 +137,20 @@ pub fn make_predictor(name: &str, _road: &Arc<Road>) -> Result<Box<dyn Predictor
     }
 }
 
+/// The MPC settings the FMU's parameters stand for (the other settings keep their defaults).
+pub fn mpc_config(desired_gap: f64, safe_gap: f64, horizon_s: f64, v_max: f64, leader_length: f64) -> MpcConfig {
+    let defaults = MpcConfig::default();
+    MpcConfig {
+        desired_gap_m: desired_gap,
+        min_gap_fraction: safe_gap / desired_gap,
+        leader_length_m: leader_length,
+        horizon_s,
+        fine_horizon_s: defaults.fine_horizon_s.min(horizon_s),
+        v_max_mps: v_max,
+        ..defaults
+    }
+}
+
 enum Follower {
     Mpc(Box<MpcFollower>),
     /// The ACC with a predictor run beside it for the prediction outputs.
@@ -171,15 +185,7 @@ fn build(values: &mut Values, ctx: &BuildContext) -> Result<Box<dyn ModelInstanc
     let predictor = make_predictor(values.string(vr::PREDICTOR), &road)?;
     let follower = match values.string(vr::FOLLOWER) {
         "mpc" => {
-            let config = MpcConfig {
-                desired_gap_m: desired,
-                min_gap_fraction: safe / desired,
-                leader_length_m: leader_length,
-                horizon_s,
-                fine_horizon_s: MpcConfig::default().fine_horizon_s.min(horizon_s),
-                v_max_mps: values.real(vr::V_MAX),
-                ..MpcConfig::default()
-            };
+            let config = mpc_config(desired, safe, horizon_s, values.real(vr::V_MAX), leader_length);
             config.validate()?;
             Follower::Mpc(Box::new(MpcFollower::new(config, predictor, road.clone(), &params)))
         }

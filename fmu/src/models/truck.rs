@@ -44,7 +44,7 @@ const VARIABLES: &[Variable] = &[
     string_parameter("truck_preset", vr::TRUCK_PRESET, "vecto40t", "Truck preset: vecto40t (VECTO generic 40 t, 12-speed AMT) or thesis (thesis Table 3.2, one gear)"),
     real_parameter("mass", vr::MASS, 40_000.0, "kg", 5_000.0, 80_000.0, "Vehicle mass (replaces the preset's)"),
     real_parameter("cd_a", vr::CD_A, 5.6, "m2", 1.0, 15.0, "Drag area c_d A (replaces the preset's)"),
-    string_parameter("controller", vr::CONTROLLER, "cc", "Who drives: cc (CC with downhill speed control) or lacc (look-ahead CC) drive the truck themselves; inputs: engine_torque_cmd and brake_force_cmd drive it"),
+    string_parameter("controller", vr::CONTROLLER, "inputs", "Who drives: inputs (a follower plant: engine_torque_cmd and brake_force_cmd drive it), or the truck's own cruise control, cc (CC with downhill speed control) or lacc (look-ahead CC), for a leader"),
     real_parameter("v_cc", vr::V_CC, 80.0 / 3.6, "m/s", 1.0, 40.0, "Cruise set speed v_CC (cc, lacc)"),
     real_parameter("v_dhsc", vr::V_DHSC, 84.0 / 3.6, "m/s", 1.0, 45.0, "Downhill speed control limit v_DHSC, at least v_cc (cc, lacc)"),
     real_parameter("s0", vr::S0, 0.0, "m", -1.0e7, 1.0e7, "Initial position along the road"),
