@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="LeadFollower" guid="{cd43b020-95ab-5f3c-93d6-01408cfa388e}" description="Fuel-saving follower of a preceding truck: leader speed predictor plus MPC (or constant-gap ACC), from own GPS and radar to engine torque and brake demand" author="leadpredict contributors" version="0.1.0" license="MIT OR Apache-2.0" generationTool="leadpredict-fmu 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="LeadFollower" guid="{e22c75bf-5704-53dd-b1e7-d27e5bb8548b}" description="Fuel-saving follower of a preceding truck: leader speed predictor plus MPC (or constant-gap ACC), from own GPS and radar to engine torque and brake demand" author="leadpredict contributors" version="0.1.0" license="MIT OR Apache-2.0" generationTool="leadpredict-fmu 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="LeadFollower" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="false" canSerializeFMUstate="false" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="N"><BaseUnit kg="1" m="1" s="-2"/></Unit>
@@ -36,7 +36,7 @@
       <String start="mpc"/>
     </ScalarVariable>
     <!-- index 5 -->
-    <ScalarVariable name="predictor" valueReference="4" description="Leader predictor: constant, switched_arx, switched_greybox or auto (the best one this build has)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="predictor" valueReference="4" description="Leader predictor: auto (classifies the leader&apos;s controller and uses the CC or LACC predictor), switched_arx, switched_greybox, arx or constant" causality="parameter" variability="fixed" initial="exact">
       <String start="auto"/>
     </ScalarVariable>
     <!-- index 6 -->

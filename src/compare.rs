@@ -9,14 +9,14 @@ use serde::Serialize;
 
 use crate::control::ControllerKind;
 use crate::follow::{FollowerController, FollowerInput};
-use crate::mpc::{MpcConfig, MpcFollower};
-use crate::predict::{self, ConstantSpeed, PerfectInformation, Predictor, Trajectory};
+use crate::mpc::MpcFollower;
+use crate::predict::{ConstantSpeed, PerfectInformation, Predictor, Trajectory};
 use crate::report::plot::{line_panels, Panel, Series};
 use crate::report::{ensure_dir, write_json};
 use crate::road::Road;
 use crate::scenario::Scenario;
 use crate::sim::{FollowerRun, LeaderRun};
-use crate::simulate::{follower_run, leader_run};
+use crate::simulate::{follower_run, leader_run, mpc_config, mpc_follower, scenario_predictor};
 use crate::vehicle::{Command, Truck};
 
 /// Diesel density [kg/L] (EN 590 reference fuel, as VECTO uses).
@@ -173,37 +173,13 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
 }
 
 /// The follower of one mode.
-pub fn follower_for(
-    sc: &Scenario,
-    mode: Mode,
-    leader: &LeaderRun,
-    road: &Arc<Road>,
-) -> anyhow::Result<MpcFollower> {
+pub fn follower_for(sc: &Scenario, mode: Mode, leader: &LeaderRun, road: &Arc<Road>) -> anyhow::Result<MpcFollower> {
     let predictor: Box<dyn Predictor> = match mode {
         Mode::Constant => Box::new(ConstantSpeed::new()),
-        Mode::Predictor => predict::make(&sc.raw.follower.predictor, road.clone())
-            .map_err(|e| anyhow::anyhow!("{}: follower.predictor: {e}", sc.file.display()))?,
+        Mode::Predictor => scenario_predictor(sc, road)?,
         Mode::Perfect => Box::new(PerfectInformation::new(Arc::new(leader.truth()))),
     };
-    let config = mpc_config(sc)?;
-    Ok(MpcFollower::new(
-        config,
-        predictor,
-        road.clone(),
-        &sc.follower_params,
-    ))
-}
-
-/// The scenario's `[mpc]` table with the follower's desired gap.
-pub fn mpc_config(sc: &Scenario) -> anyhow::Result<MpcConfig> {
-    let mut config: MpcConfig = sc
-        .raw
-        .mpc
-        .clone()
-        .try_into()
-        .map_err(|e| anyhow::anyhow!("{}: [mpc]: {e}", sc.file.display()))?;
-    config.desired_gap_m = sc.raw.follower.desired_gap_m;
-    Ok(config)
+    mpc_follower(sc, predictor, road)
 }
 
 /// Runs one mode and summarises it.
@@ -278,8 +254,7 @@ pub fn run(scenario_path: &Path, out: &Path) -> anyhow::Result<CompareReport> {
     let sc = Scenario::load(scenario_path)?;
     // Refuse bad settings before the long runs.
     mpc_config(&sc)?;
-    predict::make(&sc.raw.follower.predictor, Arc::new(sc.road.clone()))
-        .map_err(|e| anyhow::anyhow!("{}: follower.predictor: {e}", sc.file.display()))?;
+    scenario_predictor(&sc, &Arc::new(sc.road.clone()))?;
     let leader = leader_run(&sc, sc.raw.leader.controller, None);
     let (report, runs) = compare(&sc, &leader)?;
     ensure_dir(out)?;

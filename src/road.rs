@@ -49,7 +49,7 @@ impl Road {
             )));
         }
         for (i, w) in s.windows(2).enumerate() {
-            if !(w[1] > w[0]) {
+            if w[1] <= w[0] || w[1].is_nan() {
                 return Err(RoadError::Invalid(format!(
                     "{name}: bin {} starts at {} m, not after {} m",
                     i + 1,

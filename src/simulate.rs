@@ -3,12 +3,16 @@
 //! more with the other target controller so the summary shows LACC against CC on the same road.
 
 use std::path::Path;
+use std::sync::Arc;
 
 use anyhow::Context;
 use serde::Serialize;
 
 use crate::control::{self, ControllerKind};
 use crate::follow::{FollowerController, GapAcc};
+use crate::mpc::{MpcConfig, MpcFollower};
+use crate::predict::{self, Predictor};
+use crate::road::Road;
 use crate::report::plot::{line_panels, Panel, Series};
 use crate::report::{ensure_dir, write_json};
 use crate::scenario::{FollowerKind, Scenario};
@@ -198,6 +202,32 @@ impl VehicleSummary {
     }
 }
 
+/// The scenario's `[mpc]` table with the follower's desired gap.
+pub fn mpc_config(sc: &Scenario) -> anyhow::Result<MpcConfig> {
+    let mut config: MpcConfig = sc
+        .raw
+        .mpc
+        .clone()
+        .try_into()
+        .map_err(|e| anyhow::anyhow!("{}: [mpc]: {e}", sc.file.display()))?;
+    config.desired_gap_m = sc.raw.follower.desired_gap_m;
+    config
+        .validate()
+        .map_err(|e| anyhow::anyhow!("{}: [mpc]: {e}", sc.file.display()))?;
+    Ok(config)
+}
+
+/// The predictor named by `follower.predictor`.
+pub fn scenario_predictor(sc: &Scenario, road: &Arc<Road>) -> anyhow::Result<Box<dyn Predictor>> {
+    predict::make(&sc.raw.follower.predictor, road.clone())
+        .map_err(|e| anyhow::anyhow!("{}: follower.predictor: {e}", sc.file.display()))
+}
+
+/// An MPC follower for the scenario's follower truck fed by `predictor`.
+pub fn mpc_follower(sc: &Scenario, predictor: Box<dyn Predictor>, road: &Arc<Road>) -> anyhow::Result<MpcFollower> {
+    Ok(MpcFollower::new(mpc_config(sc)?, predictor, road.clone(), &sc.follower_params))
+}
+
 /// Builds the scenario's follower controller.
 pub fn make_follower(sc: &Scenario) -> anyhow::Result<Box<dyn FollowerController>> {
     match sc.raw.follower.controller {
@@ -205,10 +235,11 @@ pub fn make_follower(sc: &Scenario) -> anyhow::Result<Box<dyn FollowerController
             sc.raw.follower.desired_gap_m,
             sc.speeds.v_cc,
         ))),
-        FollowerKind::Mpc => anyhow::bail!(
-            "{}: follower.controller = \"mpc\" is not available in this build; use \"acc\"",
-            sc.file.display()
-        ),
+        FollowerKind::Mpc => {
+            let road = Arc::new(sc.road.clone());
+            let predictor = scenario_predictor(sc, &road)?;
+            Ok(Box::new(mpc_follower(sc, predictor, &road)?))
+        }
     }
 }
 

@@ -129,6 +129,10 @@ pub struct GreyboxArgs {
     pub duration_s: f64,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Start position [m]: 45 km into the long-haul road the grades stay within about 2 %, which
+    /// the thesis truck (single top gear) climbs at cruise speed, like the thesis' road.
+    #[arg(long, default_value_t = 45_000.0)]
+    pub start_m: f64,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -174,6 +178,9 @@ impl std::fmt::Display for GreyboxStudy {
 /// Data of one greybox case: speed samples (possibly noisy), positions, known torque.
 struct GreyboxData {
     v: Vec<f64>,
+    /// Whether the truck was moving over the step that starts at the sample: (3.11) does not
+    /// describe a stopped truck (the thesis truck in its single gear stalls on the steepest climbs).
+    moving: Vec<bool>,
     s: Vec<f64>,
     torque: Vec<f64>,
 }
@@ -187,13 +194,15 @@ fn greybox_data(road: &Road, closed_loop: bool, args: &GreyboxArgs, noise: f64) 
     let dt = args.sample_s;
     let speeds = SetSpeeds::default();
     let mut cc = CruiseControl::new(speeds);
-    let mut truck = Truck::new(p.clone(), road.start(), speeds.v_cc);
+    let start = args.start_m.clamp(road.start(), road.end());
+    let mut truck = Truck::new(p.clone(), start, speeds.v_cc);
     let n = (args.duration_s / dt).round() as usize;
     let mut rng = ChaCha8Rng::seed_from_u64(args.seed);
     let normal = Normal::new(0.0, noise.max(1e-300)).expect("valid std");
-    let (mut s, mut v) = (road.start(), speeds.v_cc);
+    let (mut s, mut v) = (start, speeds.v_cc);
     let mut data = GreyboxData {
         v: Vec::with_capacity(n + 1),
+        moving: Vec::with_capacity(n + 1),
         s: Vec::with_capacity(n + 1),
         torque: Vec::with_capacity(n + 1),
     };
@@ -216,7 +225,9 @@ fn greybox_data(road: &Road, closed_loop: bool, args: &GreyboxArgs, noise: f64) 
         let alpha = road.angle(s);
         let a = (ke * te - ka * v * v - kr * alpha.cos() - kg * alpha.sin()) / m;
         s += v * dt;
-        v = (v + a * dt).max(0.0);
+        let next = v + a * dt;
+        data.moving.push(v > 0.0 && next > 0.0);
+        v = next.max(0.0);
     }
     data
 }
@@ -232,9 +243,11 @@ fn greybox_case(
     let m = p.m_tot(0);
     let truth = [p.k_e(0) / m, p.k_a() / m, p.k_r() / m, p.k_g() / m];
     let d = greybox_data(road, closed_loop, args, noise);
-    let rows = d.v.len() - 1;
+    let idx: Vec<usize> = (0..d.v.len() - 1).filter(|&r| d.moving[r]).collect();
+    let rows = idx.len();
     // (3.13)-(3.15): a = theta . (T_e, -v^2, -cos alpha, -sin alpha), acceleration by backward Euler.
-    let phi = DMatrix::from_fn(rows, 4, |r, c| {
+    let phi = DMatrix::from_fn(rows, 4, |i, c| {
+        let r = idx[i];
         let (v, alpha) = (d.v[r], road.angle(d.s[r]));
         match c {
             0 => d.torque[r],
@@ -243,19 +256,11 @@ fn greybox_case(
             _ => -alpha.sin(),
         }
     });
-    let y = DVector::from_fn(rows, |r, _| (d.v[r + 1] - d.v[r]) / args.sample_s);
+    let y = DVector::from_fn(rows, |i, _| (d.v[idx[i] + 1] - d.v[idx[i]]) / args.sample_s);
     // Column scaling so that the solver's accuracy is not limited by the units of the regressors.
     let scale: Vec<f64> = (0..4).map(|c| phi.column(c).norm()).collect();
     let scaled = DMatrix::from_fn(rows, 4, |r, c| phi[(r, c)] / scale[c]);
     let theta = least_squares(&scaled, &y)?;
-    if std::env::var("PRED1_DEBUG").is_ok() {
-        let tv = DVector::from_row_slice(&truth);
-        let res = &phi * &tv - &y;
-        let t_min = d.torque.iter().copied().fold(f64::INFINITY, f64::min);
-        let v_min = d.v.iter().copied().fold(f64::INFINITY, f64::min);
-        let v_max = d.v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        eprintln!("{name}: residual max {:e}, torque min {t_min}, v {v_min}..{v_max}", res.amax());
-    }
     let mut rel = [0.0; 4];
     for i in 0..4 {
         rel[i] = ((theta[i] / scale[i]) - truth[i]).abs() / truth[i].abs();

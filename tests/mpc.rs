@@ -235,7 +235,13 @@ fn leader_emergency_braking_from_80_kmh_gives_no_collision() {
         );
         eprintln!("{}", describe(name, &run, &mpc));
         assert_eq!(run.totals.collisions, 0, "{name}");
-        assert!(run.totals.min_gap_m > 0.0, "{name}");
+        // The emergency law aims to stop `emergency_floor_m` behind a braking leader.
+        let floor = mpc.config().emergency_floor_m;
+        assert!(
+            run.totals.min_gap_m > floor,
+            "{name}: {}",
+            run.totals.min_gap_m
+        );
     }
 }
 
@@ -349,26 +355,4 @@ fn accessors_expose_plan_and_prediction() {
     }
     assert!(mpc.status().solve_ms > 0.0);
     assert_eq!(mpc.name(), "mpc");
-}
-
-#[test]
-#[ignore]
-fn debug_scratch() {
-    let road = Arc::new(hilly_road());
-    let clk = clock(400.0, 9000.0);
-    let leader = emergency_leader(&road, 302.0, &clk);
-    let sensors = SensorConfig {
-        dropouts: vec![(100.0, 5.0), (200.0, 5.0), (300.0, 5.0)],
-        ..SensorConfig::default()
-    };
-    let params = presets::vecto40t();
-    let mut mpc = MpcFollower::new(MpcConfig::default(), Box::new(ConstantSpeed::new()), Arc::clone(&road), &params);
-    let start = FollowerStart { params, gap_m: DESIRED_GAP, v0: 80.0 / 3.6, control_dt: 0.1 };
-    let mut short = leader.clone();
-    short.samples.truncate(1300);
-    let run = run_follower(&road, &short, &start, &mut mpc, &sensors, 7, &clk);
-    for s in run.samples.iter().skip(950).step_by(5) {
-        eprintln!("t {:.1} v {:.2} gap {:.2} te {:.0} brake {:.0} radar {}", s.own.t, s.own.v, s.gap_m, s.own.engine_torque_nm, s.own.service_brake_force_n + s.own.retarder_force_n, s.radar.target_present);
-    }
-    eprintln!("{:?}", mpc.status());
 }

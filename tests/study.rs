@@ -16,6 +16,7 @@ fn greybox_noise_free_is_exact_and_noisy_closed_loop_is_not() {
         sample_s: 0.5,
         duration_s: 1200.0,
         seed: 1,
+        start_m: 45_000.0,
     })
     .unwrap();
     println!("{study}");

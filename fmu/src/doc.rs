@@ -5,7 +5,9 @@ use std::fmt::Write as _;
 use crate::table::{Kind, ModelDefinition};
 
 fn esc(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
 }
 
 pub fn html(def: &ModelDefinition) -> String {
@@ -27,7 +29,12 @@ pub fn html(def: &ModelDefinition) -> String {
     );
     for v in def.variables {
         let (start, unit, range) = match v.kind {
-            Kind::Real { start, unit, min, max } => (
+            Kind::Real {
+                start,
+                unit,
+                min,
+                max,
+            } => (
                 start.map(|x| format!("{x}")),
                 unit.to_string(),
                 min.zip(max).map(|(a, b)| format!("[{a}, {b}]")),

@@ -66,7 +66,11 @@ fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
 }
 
 /// Runs `body` on the instance behind `c`, containing panics.
-fn with_instance(c: fmi2Component, func: &str, body: impl FnOnce(&mut Instance) -> Status) -> Status {
+fn with_instance(
+    c: fmi2Component,
+    func: &str,
+    body: impl FnOnce(&mut Instance) -> Status,
+) -> Status {
     if c.is_null() || !live().contains(&(c as usize)) {
         // No instance to log through.
         return Status::Error;
@@ -210,7 +214,10 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(
 ) -> Status {
     with_instance(c, "fmi2SetDebugLogging", |inst| {
         let Some(ptrs) = input_slice(categories, n_categories) else {
-            return inst.fail("fmi2SetDebugLogging", "null categories array with a non-zero count");
+            return inst.fail(
+                "fmi2SetDebugLogging",
+                "null categories array with a non-zero count",
+            );
         };
         let mut names = Vec::with_capacity(ptrs.len());
         for &p in ptrs {
@@ -243,12 +250,16 @@ pub extern "C" fn fmi2SetupExperiment(
 
 #[no_mangle]
 pub extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> Status {
-    with_instance(c, "fmi2EnterInitializationMode", |inst| inst.enter_initialization_mode())
+    with_instance(c, "fmi2EnterInitializationMode", |inst| {
+        inst.enter_initialization_mode()
+    })
 }
 
 #[no_mangle]
 pub extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> Status {
-    with_instance(c, "fmi2ExitInitializationMode", |inst| inst.exit_initialization_mode())
+    with_instance(c, "fmi2ExitInitializationMode", |inst| {
+        inst.exit_initialization_mode()
+    })
 }
 
 #[no_mangle]
@@ -284,14 +295,24 @@ getter!(fmi2GetReal, fmi2Real, BaseType::Real, |v| match v {
     Value::Real(x) => *x,
     _ => unreachable!("base type checked"),
 });
-getter!(fmi2GetInteger, fmi2Integer, BaseType::Integer, |v| match v {
-    Value::Integer(x) => *x,
-    _ => unreachable!("base type checked"),
-});
-getter!(fmi2GetBoolean, fmi2Boolean, BaseType::Boolean, |v| match v {
-    Value::Boolean(x) => *x as fmi2Boolean,
-    _ => unreachable!("base type checked"),
-});
+getter!(
+    fmi2GetInteger,
+    fmi2Integer,
+    BaseType::Integer,
+    |v| match v {
+        Value::Integer(x) => *x,
+        _ => unreachable!("base type checked"),
+    }
+);
+getter!(
+    fmi2GetBoolean,
+    fmi2Boolean,
+    BaseType::Boolean,
+    |v| match v {
+        Value::Boolean(x) => *x as fmi2Boolean,
+        _ => unreachable!("base type checked"),
+    }
+);
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetString(
@@ -340,9 +361,18 @@ macro_rules! setter {
     };
 }
 
-setter!(fmi2SetReal, fmi2Real, BaseType::Real, |x: &f64| Value::Real(*x));
-setter!(fmi2SetInteger, fmi2Integer, BaseType::Integer, |x: &i32| Value::Integer(*x));
-setter!(fmi2SetBoolean, fmi2Boolean, BaseType::Boolean, |x: &i32| Value::Boolean(*x != FMI2_FALSE));
+setter!(
+    fmi2SetReal,
+    fmi2Real,
+    BaseType::Real,
+    |x: &f64| Value::Real(*x)
+);
+setter!(fmi2SetInteger, fmi2Integer, BaseType::Integer, |x: &i32| {
+    Value::Integer(*x)
+});
+setter!(fmi2SetBoolean, fmi2Boolean, BaseType::Boolean, |x: &i32| {
+    Value::Boolean(*x != FMI2_FALSE)
+});
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SetString(
@@ -358,12 +388,18 @@ pub unsafe extern "C" fn fmi2SetString(
         let mut values = Vec::with_capacity(nvr);
         for (&p, &r) in ptrs.iter().zip(vrs) {
             if p.is_null() {
-                return inst.fail("fmi2SetString", &format!("null string for value reference {r}"));
+                return inst.fail(
+                    "fmi2SetString",
+                    &format!("null string for value reference {r}"),
+                );
             }
             match CStr::from_ptr(p).to_str() {
                 Ok(s) => values.push(Value::String(s.to_string())),
                 Err(_) => {
-                    return inst.fail("fmi2SetString", &format!("string for value reference {r} is not UTF-8"))
+                    return inst.fail(
+                        "fmi2SetString",
+                        &format!("string for value reference {r} is not UTF-8"),
+                    )
                 }
             }
         }
@@ -384,13 +420,20 @@ pub extern "C" fn fmi2DoStep(
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetRealStatus(c: fmi2Component, kind: c_int, value: *mut fmi2Real) -> Status {
+pub unsafe extern "C" fn fmi2GetRealStatus(
+    c: fmi2Component,
+    kind: c_int,
+    value: *mut fmi2Real,
+) -> Status {
     with_instance(c, "fmi2GetRealStatus", |inst| {
         if value.is_null() {
             return inst.fail("fmi2GetRealStatus", "null value pointer");
         }
         if kind != FMI2_LAST_SUCCESSFUL_TIME {
-            return inst.refuse("fmi2GetRealStatus", &format!("status kind {kind} is not fmi2LastSuccessfulTime"));
+            return inst.refuse(
+                "fmi2GetRealStatus",
+                &format!("status kind {kind} is not fmi2LastSuccessfulTime"),
+            );
         }
         match inst.last_successful_time() {
             Ok(t) => {
@@ -413,7 +456,10 @@ pub unsafe extern "C" fn fmi2GetBooleanStatus(
             return inst.fail("fmi2GetBooleanStatus", "null value pointer");
         }
         if kind != FMI2_TERMINATED {
-            return inst.refuse("fmi2GetBooleanStatus", &format!("status kind {kind} is not fmi2Terminated"));
+            return inst.refuse(
+                "fmi2GetBooleanStatus",
+                &format!("status kind {kind} is not fmi2Terminated"),
+            );
         }
         match inst.terminated() {
             Ok(t) => {
@@ -437,7 +483,8 @@ macro_rules! unsupported {
 }
 
 const NO_STATE: &str = "not supported: canGetAndSetFMUstate and canSerializeFMUstate are false";
-const SYNCHRONOUS: &str = "not supported: fmi2DoStep always completes synchronously, nothing is pending";
+const SYNCHRONOUS: &str =
+    "not supported: fmi2DoStep always completes synchronously, nothing is pending";
 
 unsupported!(fmi2GetFMUstate, NO_STATE, (state: *mut fmi2FMUstate));
 unsupported!(fmi2SetFMUstate, NO_STATE, (state: fmi2FMUstate));
@@ -465,7 +512,6 @@ unsupported!(fmi2GetStatus, SYNCHRONOUS, (kind: c_int, value: *mut Status));
 unsupported!(fmi2GetIntegerStatus, SYNCHRONOUS, (kind: c_int, value: *mut fmi2Integer));
 unsupported!(fmi2GetStringStatus, SYNCHRONOUS, (kind: c_int, value: *mut fmi2String));
 
-
 #[cfg(test)]
 mod tests {
     use std::sync::{Arc, Mutex};
@@ -473,11 +519,16 @@ mod tests {
     use super::*;
     use crate::instance::State;
 
-    fn logged_instance() -> (fmi2Component, Arc<Mutex<Vec<(Status, String)>>>) {
+    type Log = Arc<Mutex<Vec<(Status, String)>>>;
+
+    fn logged_instance() -> (fmi2Component, Log) {
         let log = Arc::new(Mutex::new(Vec::new()));
         let sink_log = log.clone();
         let sink: LogSink = Box::new(move |status, category, message| {
-            sink_log.lock().unwrap().push((status, format!("{category}: {message}")))
+            sink_log
+                .lock()
+                .unwrap()
+                .push((status, format!("{category}: {message}")))
         });
         let inst = Box::new(Instance::new(crate::models()[0], "t", None, sink, true));
         let c = Box::into_raw(inst) as fmi2Component;
@@ -496,9 +547,9 @@ mod tests {
         assert_eq!(fmi2Reset(c), Status::Error);
         let messages = log.lock().unwrap().clone();
         assert!(
-            messages
-                .iter()
-                .any(|(s, m)| *s == Status::Fatal && m.contains("logStatusFatal") && m.contains("model bug")),
+            messages.iter().any(|(s, m)| *s == Status::Fatal
+                && m.contains("logStatusFatal")
+                && m.contains("model bug")),
             "{messages:?}"
         );
         unsafe { fmi2FreeInstance(c) };
@@ -521,8 +572,16 @@ mod tests {
             .map(|(_, m)| m)
             .collect();
         assert_eq!(errors.len(), 2, "{messages:?}");
-        assert!(errors[0].contains("brake_force_cmd") && errors[0].contains("finite"), "{}", errors[0]);
-        assert!(errors[1].contains("brake_force_cmd") && errors[1].contains("maximum"), "{}", errors[1]);
+        assert!(
+            errors[0].contains("brake_force_cmd") && errors[0].contains("finite"),
+            "{}",
+            errors[0]
+        );
+        assert!(
+            errors[1].contains("brake_force_cmd") && errors[1].contains("maximum"),
+            "{}",
+            errors[1]
+        );
         unsafe { fmi2FreeInstance(c) };
     }
 }

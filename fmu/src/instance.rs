@@ -26,7 +26,13 @@ use State::*;
 
 const GET_STATES: &[State] = &[InitializationMode, StepComplete, Terminated, Error];
 const SET_STATES: &[State] = &[Instantiated, InitializationMode, StepComplete];
-const ANY_BUT_FATAL: &[State] = &[Instantiated, InitializationMode, StepComplete, Terminated, Error];
+const ANY_BUT_FATAL: &[State] = &[
+    Instantiated,
+    InitializationMode,
+    StepComplete,
+    Terminated,
+    Error,
+];
 
 /// Where log messages go: (status, category, message). The FFI layer forwards to the importer.
 pub type LogSink = Box<dyn FnMut(Status, &str, &str) + Send>;
@@ -59,7 +65,9 @@ impl Instance {
     ) -> Instance {
         let mut context = BuildContext::default();
         match resource_location {
-            None => context.resources_problem = Some("the importer gave no resource location".into()),
+            None => {
+                context.resources_problem = Some("the importer gave no resource location".into())
+            }
             Some(uri) => match path_from_uri(uri) {
                 Ok(p) => context.resources = Some(p),
                 Err(e) => context.resources_problem = Some(e),
@@ -102,7 +110,8 @@ impl Instance {
     }
 
     fn enabled(&self, category: &str) -> bool {
-        self.logging_on && (self.categories.is_empty() || self.categories.iter().any(|c| c == category))
+        self.logging_on
+            && (self.categories.is_empty() || self.categories.iter().any(|c| c == category))
     }
 
     /// Logs an event when the importer asked for it.
@@ -174,14 +183,22 @@ impl Instance {
         Status::Ok
     }
 
-    pub fn setup_experiment(&mut self, tolerance: Option<f64>, start: f64, stop: Option<f64>) -> Status {
+    pub fn setup_experiment(
+        &mut self,
+        tolerance: Option<f64>,
+        start: f64,
+        stop: Option<f64>,
+    ) -> Status {
         const F: &str = "fmi2SetupExperiment";
         if let Err(s) = self.allowed(F, &[Instantiated]) {
             return s;
         }
         if let Some(tol) = tolerance {
             if !(tol.is_finite() && tol > 0.0) {
-                return self.fail(F, &format!("tolerance = {tol} refused: must be finite and > 0"));
+                return self.fail(
+                    F,
+                    &format!("tolerance = {tol} refused: must be finite and > 0"),
+                );
             }
         }
         if !start.is_finite() {
@@ -232,8 +249,12 @@ impl Instance {
 
     fn check_outputs(&mut self, func: &str) -> Option<Status> {
         let bad = self.values.non_finite_outputs();
-        (!bad.is_empty())
-            .then(|| self.fail(func, &format!("the model computed non-finite outputs: {}", bad.join(", "))))
+        (!bad.is_empty()).then(|| {
+            self.fail(
+                func,
+                &format!("the model computed non-finite outputs: {}", bad.join(", ")),
+            )
+        })
     }
 
     pub fn do_step(&mut self, t: f64, h: f64) -> Status {
@@ -245,7 +266,10 @@ impl Instance {
             return self.fail(F, &format!("currentCommunicationPoint = {t}, communicationStepSize = {h} refused: must be finite"));
         }
         if h <= 0.0 {
-            return self.fail(F, &format!("communicationStepSize = {h} refused: must be > 0"));
+            return self.fail(
+                F,
+                &format!("communicationStepSize = {h} refused: must be > 0"),
+            );
         }
         if (t - self.time).abs() > 1e-8 * self.time.abs().max(1.0) {
             return self.fail(
@@ -258,7 +282,10 @@ impl Instance {
         }
         if let Some(stop) = self.stop_time {
             if t + h > stop + 1e-8 * stop.abs().max(1.0) {
-                return self.fail(F, &format!("step to {} s goes past stopTime = {stop} s", t + h));
+                return self.fail(
+                    F,
+                    &format!("step to {} s goes past stopTime = {stop} s", t + h),
+                );
             }
         }
         let Some(model) = self.model.as_mut() else {
@@ -331,10 +358,16 @@ impl Instance {
 
     pub fn get_strings(&mut self, vrs: &[u32]) -> Result<Vec<String>, Status> {
         let mut out = vec![String::new(); vrs.len()];
-        match self.get("fmi2GetString", BaseType::String, vrs, &mut out, |v| match v {
-            Value::String(s) => s.clone(),
-            _ => unreachable!("base type checked"),
-        }) {
+        match self.get(
+            "fmi2GetString",
+            BaseType::String,
+            vrs,
+            &mut out,
+            |v| match v {
+                Value::String(s) => s.clone(),
+                _ => unreachable!("base type checked"),
+            },
+        ) {
             Status::Ok => Ok(out),
             s => Err(s),
         }
@@ -368,7 +401,12 @@ impl Instance {
                 };
                 return self.refuse(
                     func,
-                    &format!("{} ({}, {}) cannot be set {when}", v.name, v.causality.as_str(), v.variability.as_str()),
+                    &format!(
+                        "{} ({}, {}) cannot be set {when}",
+                        v.name,
+                        v.causality.as_str(),
+                        v.variability.as_str()
+                    ),
                 );
             }
             let checked = match value {

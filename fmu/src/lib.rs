@@ -21,7 +21,10 @@ use table::ModelDefinition;
 
 /// Every model of this library.
 pub fn models() -> &'static [&'static ModelDefinition] {
-    static MODELS: [&ModelDefinition; 2] = [&models::truck::DEFINITION, &models::lead_follower::DEFINITION];
+    static MODELS: [&ModelDefinition; 2] = [
+        &models::truck::DEFINITION,
+        &models::lead_follower::DEFINITION,
+    ];
     &MODELS
 }
 

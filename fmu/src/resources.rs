@@ -35,11 +35,13 @@ pub fn path_from_uri(uri: &str) -> Result<PathBuf, String> {
     }
     // Query or fragment parts are not part of a file path.
     let path_part = path_part.split(['?', '#']).next().unwrap_or(path_part);
-    let decoded = percent_decode_str(path_part)
-        .decode_utf8()
-        .map_err(|e| format!("resource location {uri:?} is not UTF-8 after percent-decoding: {e}"))?;
+    let decoded = percent_decode_str(path_part).decode_utf8().map_err(|e| {
+        format!("resource location {uri:?} is not UTF-8 after percent-decoding: {e}")
+    })?;
     if decoded.contains('\0') {
-        return Err(format!("resource location {uri:?} contains a NUL character"));
+        return Err(format!(
+            "resource location {uri:?} contains a NUL character"
+        ));
     }
     #[cfg(windows)]
     let decoded = {
@@ -56,7 +58,11 @@ pub fn path_from_uri(uri: &str) -> Result<PathBuf, String> {
 
 /// Resolves a file name given in a string parameter inside the resources directory, refusing
 /// absolute paths and `..` so that a parameter cannot read files outside the FMU.
-pub fn resource_file(resources: &std::path::Path, name: &str, parameter: &str) -> Result<PathBuf, String> {
+pub fn resource_file(
+    resources: &std::path::Path,
+    name: &str,
+    parameter: &str,
+) -> Result<PathBuf, String> {
     let rel = std::path::Path::new(name);
     if name.is_empty()
         || rel.is_absolute()

@@ -139,16 +139,25 @@ impl Variable {
             return Err(format!("{} is not a Real", self.name));
         };
         if !x.is_finite() {
-            return Err(format!("{} = {x} refused: the value must be finite", self.name));
+            return Err(format!(
+                "{} = {x} refused: the value must be finite",
+                self.name
+            ));
         }
         if let Some(lo) = min {
             if x < lo {
-                return Err(format!("{} = {x} {unit} refused: below its minimum {lo}", self.name));
+                return Err(format!(
+                    "{} = {x} {unit} refused: below its minimum {lo}",
+                    self.name
+                ));
             }
         }
         if let Some(hi) = max {
             if x > hi {
-                return Err(format!("{} = {x} {unit} refused: above its maximum {hi}", self.name));
+                return Err(format!(
+                    "{} = {x} {unit} refused: above its maximum {hi}",
+                    self.name
+                ));
             }
         }
         Ok(())
@@ -336,6 +345,9 @@ pub enum Value {
     String(String),
 }
 
+/// Builds a model from its parameters and inputs (see [`ModelDefinition::build`]).
+pub type BuildFn = fn(&mut Values, &BuildContext) -> Result<Box<dyn ModelInstance>, String>;
+
 /// Everything the FMI layer needs to know about a model.
 pub struct ModelDefinition {
     pub model_name: &'static str,
@@ -347,7 +359,7 @@ pub struct ModelDefinition {
     pub default_stop_time: f64,
     /// Builds the model from the parameters and inputs in `values` at the end of initialization,
     /// writing the initial outputs into `values`.
-    pub build: fn(&mut Values, &BuildContext) -> Result<Box<dyn ModelInstance>, String>,
+    pub build: BuildFn,
 }
 
 impl std::fmt::Debug for ModelDefinition {
@@ -420,7 +432,10 @@ impl ModelDefinition {
         for (i, v) in self.variables.iter().enumerate() {
             for w in &self.variables[..i] {
                 if w.name == v.name {
-                    return Err(format!("{}: duplicate variable name {}", self.model_name, v.name));
+                    return Err(format!(
+                        "{}: duplicate variable name {}",
+                        self.model_name, v.name
+                    ));
                 }
                 if w.vr == v.vr {
                     return Err(format!(
@@ -452,7 +467,10 @@ impl ModelDefinition {
             }
             if let Kind::Real { unit, .. } = v.kind {
                 if crate::xml::unit_definition(unit).is_none() {
-                    return Err(format!("{}: {} has unknown unit {unit:?}", self.model_name, v.name));
+                    return Err(format!(
+                        "{}: {} has unknown unit {unit:?}",
+                        self.model_name, v.name
+                    ));
                 }
             }
         }
@@ -480,7 +498,12 @@ impl Values {
             .variables
             .iter()
             .position(|v| v.vr == vr)
-            .unwrap_or_else(|| panic!("{}: no variable with value reference {vr}", self.def.model_name))
+            .unwrap_or_else(|| {
+                panic!(
+                    "{}: no variable with value reference {vr}",
+                    self.def.model_name
+                )
+            })
     }
 
     pub fn slot(&mut self, vr: u32) -> Option<&mut Value> {
@@ -554,4 +577,3 @@ impl Values {
         self.def
     }
 }
-

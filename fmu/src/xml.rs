@@ -30,7 +30,14 @@ const UNITS: &[UnitDefinition] = &[
     unit("rpm", 0, 0, -1, 1, std::f64::consts::TAU / 60.0),
 ];
 
-const fn unit(name: &'static str, kg: i32, m: i32, s: i32, rad: i32, factor: f64) -> UnitDefinition {
+const fn unit(
+    name: &'static str,
+    kg: i32,
+    m: i32,
+    s: i32,
+    rad: i32,
+    factor: f64,
+) -> UnitDefinition {
     UnitDefinition {
         name,
         kg,
@@ -67,7 +74,10 @@ fn real(x: f64) -> String {
 
 /// The log categories the FMUs know (`fmi2SetDebugLogging`).
 pub const LOG_CATEGORIES: &[(&str, &str)] = &[
-    ("logEvents", "Instantiation, initialization, reset and termination"),
+    (
+        "logEvents",
+        "Instantiation, initialization, reset and termination",
+    ),
     ("logStatusWarning", "Warnings"),
     ("logStatusError", "Refused calls and values, model errors"),
     ("logStatusFatal", "Internal errors (panics)"),
@@ -113,7 +123,11 @@ pub fn model_description(def: &ModelDefinition) -> String {
         if u.factor != 1.0 {
             let _ = write!(attrs, r#" factor="{}""#, real(u.factor));
         }
-        let _ = writeln!(x, r#"    <Unit name="{}"><BaseUnit{attrs}/></Unit>"#, escape(u.name));
+        let _ = writeln!(
+            x,
+            r#"    <Unit name="{}"><BaseUnit{attrs}/></Unit>"#,
+            escape(u.name)
+        );
     }
     let _ = writeln!(x, "  </UnitDefinitions>");
 

@@ -68,7 +68,10 @@ fn truck() -> Fmu {
 fn use_cruise_control(f: &Fmu) {
     let cc = CString::new("cc").unwrap();
     let value = [cc.as_ptr()];
-    assert_eq!(unsafe { fmi2SetString(f.c, &vr::CONTROLLER, 1, value.as_ptr()) }, Status::Ok);
+    assert_eq!(
+        unsafe { fmi2SetString(f.c, &vr::CONTROLLER, 1, value.as_ptr()) },
+        Status::Ok
+    );
 }
 
 fn get_real(f: &Fmu, r: u32) -> (Status, f64) {
@@ -82,7 +85,10 @@ fn set_real(f: &Fmu, r: u32, x: f64) -> Status {
 }
 
 fn initialize(f: &Fmu) {
-    assert_eq!(fmi2SetupExperiment(f.c, FMI2_FALSE, 0.0, 0.0, FMI2_FALSE, 0.0), Status::Ok);
+    assert_eq!(
+        fmi2SetupExperiment(f.c, FMI2_FALSE, 0.0, 0.0, FMI2_FALSE, 0.0),
+        Status::Ok
+    );
     assert_eq!(fmi2EnterInitializationMode(f.c), Status::Ok);
     assert_eq!(fmi2ExitInitializationMode(f.c), Status::Ok);
 }
@@ -117,7 +123,10 @@ fn a_cruising_truck_moves_at_about_its_set_speed() {
     assert_eq!(st, Status::Ok);
     assert!(fuel > 0.0);
     let mut gear = 0;
-    assert_eq!(unsafe { fmi2GetInteger(f.c, &vr::GEAR, 1, &mut gear) }, Status::Ok);
+    assert_eq!(
+        unsafe { fmi2GetInteger(f.c, &vr::GEAR, 1, &mut gear) },
+        Status::Ok
+    );
     assert!((1..=12).contains(&gear));
     assert_eq!(fmi2Terminate(f.c), Status::Ok);
     // Outputs stay readable after termination; stepping does not.
@@ -131,9 +140,16 @@ fn calls_out_of_order_are_refused_and_leave_the_state_alone() {
     assert_eq!(fmi2DoStep(f.c, 0.0, 1.0, FMI2_TRUE), Status::Error);
     assert_eq!(fmi2ExitInitializationMode(f.c), Status::Error);
     assert_eq!(fmi2Terminate(f.c), Status::Error);
-    assert_eq!(get_real(&f, vr::V).0, Status::Error, "get before initialization");
+    assert_eq!(
+        get_real(&f, vr::V).0,
+        Status::Error,
+        "get before initialization"
+    );
     assert_eq!(fmi2EnterInitializationMode(f.c), Status::Ok);
-    assert_eq!(fmi2SetupExperiment(f.c, FMI2_FALSE, 0.0, 0.0, FMI2_FALSE, 0.0), Status::Error);
+    assert_eq!(
+        fmi2SetupExperiment(f.c, FMI2_FALSE, 0.0, 0.0, FMI2_FALSE, 0.0),
+        Status::Error
+    );
     assert_eq!(fmi2EnterInitializationMode(f.c), Status::Error);
     assert_eq!(fmi2ExitInitializationMode(f.c), Status::Ok);
     assert_eq!(fmi2EnterInitializationMode(f.c), Status::Error);
@@ -152,7 +168,11 @@ fn bad_values_are_refused_and_put_the_instance_in_error() {
     for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e300, -1.0] {
         let f = truck();
         initialize(&f);
-        assert_eq!(set_real(&f, vr::BRAKE_FORCE_CMD, bad), Status::Error, "{bad}");
+        assert_eq!(
+            set_real(&f, vr::BRAKE_FORCE_CMD, bad),
+            Status::Error,
+            "{bad}"
+        );
         assert_eq!(fmi2DoStep(f.c, 0.0, 1.0, FMI2_TRUE), Status::Error, "{bad}");
         // Reset brings it back.
         assert_eq!(fmi2Reset(f.c), Status::Ok);
@@ -166,7 +186,10 @@ fn bad_values_are_refused_and_put_the_instance_in_error() {
         initialize(&g);
         assert_eq!(fmi2DoStep(g.c, 0.0, h, FMI2_TRUE), Status::Error, "{why}");
     }
-    assert_eq!(fmi2SetupExperiment(f.c, FMI2_FALSE, 0.0, f64::NAN, FMI2_FALSE, 0.0), Status::Error);
+    assert_eq!(
+        fmi2SetupExperiment(f.c, FMI2_FALSE, 0.0, f64::NAN, FMI2_FALSE, 0.0),
+        Status::Error
+    );
 }
 
 #[test]
@@ -196,17 +219,51 @@ fn null_and_foreign_pointers_do_not_crash() {
         let f = truck();
         initialize(&f);
         assert_eq!(fmi2GetReal(f.c, null(), 0, null_mut()), Status::Ok);
-        assert_eq!(fmi2SetString(f.c, &vr::ROAD_FILE, 1, [null()].as_ptr()), Status::Error);
+        assert_eq!(
+            fmi2SetString(f.c, &vr::ROAD_FILE, 1, [null()].as_ptr()),
+            Status::Error
+        );
         // Instantiation with bad arguments returns null.
         let name = CString::new("x").unwrap();
         let guid = CString::new(leadpredict_fmu::models::truck::DEFINITION.guid()).unwrap();
         let cb = callbacks();
-        assert!(fmi2Instantiate(null(), FMI2_CO_SIMULATION, guid.as_ptr(), null(), &cb, 0, 0).is_null());
-        assert!(fmi2Instantiate(name.as_ptr(), FMI2_MODEL_EXCHANGE, guid.as_ptr(), null(), &cb, 0, 0).is_null());
-        assert!(fmi2Instantiate(name.as_ptr(), FMI2_CO_SIMULATION, null(), null(), &cb, 0, 0).is_null());
-        assert!(fmi2Instantiate(name.as_ptr(), FMI2_CO_SIMULATION, guid.as_ptr(), null(), null(), 0, 0).is_null());
+        assert!(
+            fmi2Instantiate(null(), FMI2_CO_SIMULATION, guid.as_ptr(), null(), &cb, 0, 0).is_null()
+        );
+        assert!(fmi2Instantiate(
+            name.as_ptr(),
+            FMI2_MODEL_EXCHANGE,
+            guid.as_ptr(),
+            null(),
+            &cb,
+            0,
+            0
+        )
+        .is_null());
+        assert!(
+            fmi2Instantiate(name.as_ptr(), FMI2_CO_SIMULATION, null(), null(), &cb, 0, 0).is_null()
+        );
+        assert!(fmi2Instantiate(
+            name.as_ptr(),
+            FMI2_CO_SIMULATION,
+            guid.as_ptr(),
+            null(),
+            null(),
+            0,
+            0
+        )
+        .is_null());
         let wrong = CString::new("{00000000-0000-0000-0000-000000000000}").unwrap();
-        assert!(fmi2Instantiate(name.as_ptr(), FMI2_CO_SIMULATION, wrong.as_ptr(), null(), &cb, 0, 0).is_null());
+        assert!(fmi2Instantiate(
+            name.as_ptr(),
+            FMI2_CO_SIMULATION,
+            wrong.as_ptr(),
+            null(),
+            &cb,
+            0,
+            0
+        )
+        .is_null());
     }
 }
 
@@ -215,7 +272,17 @@ fn a_missing_resource_location_fails_at_initialization_not_with_a_crash() {
     let name = CString::new("x").unwrap();
     let guid = CString::new(leadpredict_fmu::models::truck::DEFINITION.guid()).unwrap();
     let cb = callbacks();
-    let c = unsafe { fmi2Instantiate(name.as_ptr(), FMI2_CO_SIMULATION, guid.as_ptr(), null(), &cb, 0, 0) };
+    let c = unsafe {
+        fmi2Instantiate(
+            name.as_ptr(),
+            FMI2_CO_SIMULATION,
+            guid.as_ptr(),
+            null(),
+            &cb,
+            0,
+            0,
+        )
+    };
     assert!(!c.is_null());
     assert_eq!(fmi2EnterInitializationMode(c), Status::Ok);
     assert_eq!(fmi2ExitInitializationMode(c), Status::Error);
@@ -241,7 +308,10 @@ fn instances_do_not_share_state() {
         sa.push(get_real(&a, vr::S).1);
     }
     assert_eq!(sa, alone, "instance a was influenced by instance b");
-    assert!(get_real(&b, vr::S).1 < sa[19], "b started slower and must be behind");
+    assert!(
+        get_real(&b, vr::S).1 < sa[19],
+        "b started slower and must be behind"
+    );
 }
 
 #[test]
@@ -252,7 +322,11 @@ fn reset_reproduces_the_first_run() {
     let first = run(&f, 15);
     assert_eq!(fmi2Reset(f.c), Status::Ok);
     // Reset restores start values: set the parameters again.
-    assert_eq!(get_real(&f, vr::V0).0, Status::Error, "get is not allowed when instantiated");
+    assert_eq!(
+        get_real(&f, vr::V0).0,
+        Status::Error,
+        "get is not allowed when instantiated"
+    );
     use_cruise_control(&f);
     assert_eq!(set_real(&f, vr::V0, 18.0), Status::Ok);
     initialize(&f);
@@ -269,7 +343,10 @@ fn variable_step_sizes_are_accepted() {
         t += h;
     }
     let mut last = 0.0;
-    assert_eq!(unsafe { fmi2GetRealStatus(f.c, FMI2_LAST_SUCCESSFUL_TIME, &mut last) }, Status::Ok);
+    assert_eq!(
+        unsafe { fmi2GetRealStatus(f.c, FMI2_LAST_SUCCESSFUL_TIME, &mut last) },
+        Status::Ok
+    );
     assert!((last - 7.1).abs() < 1e-12);
 }
 
@@ -281,7 +358,10 @@ fn unsupported_functions_return_error() {
     assert_eq!(fmi2GetFMUstate(f.c, &mut state), Status::Error);
     assert_eq!(fmi2CancelStep(f.c), Status::Error);
     let mut s = Status::Ok;
-    assert_eq!(fmi2GetStatus(f.c, FMI2_DO_STEP_STATUS, &mut s), Status::Error);
+    assert_eq!(
+        fmi2GetStatus(f.c, FMI2_DO_STEP_STATUS, &mut s),
+        Status::Error
+    );
     // ... and do not disturb the instance.
     assert_eq!(run(&f, 1).len(), 1);
 }
@@ -289,12 +369,22 @@ fn unsupported_functions_return_error() {
 #[test]
 fn the_lead_follower_computes_a_command() {
     use leadpredict_fmu::models::lead_follower::vr as lf;
-    let f = instantiate("follower", &leadpredict_fmu::models::lead_follower::DEFINITION.guid());
+    let f = instantiate(
+        "follower",
+        &leadpredict_fmu::models::lead_follower::DEFINITION.guid(),
+    );
     assert_eq!(set_real(&f, lf::V_OWN, 22.0), Status::Ok);
     assert_eq!(set_real(&f, lf::S_OWN, 1000.0), Status::Ok);
     assert_eq!(set_real(&f, lf::RADAR_GAP, 60.0), Status::Ok);
-    assert_eq!(set_real(&f, lf::RADAR_GAP, -1.0), Status::Error, "negative gap");
-    let f = instantiate("follower", &leadpredict_fmu::models::lead_follower::DEFINITION.guid());
+    assert_eq!(
+        set_real(&f, lf::RADAR_GAP, -1.0),
+        Status::Error,
+        "negative gap"
+    );
+    let f = instantiate(
+        "follower",
+        &leadpredict_fmu::models::lead_follower::DEFINITION.guid(),
+    );
     assert_eq!(set_real(&f, lf::V_OWN, 22.0), Status::Ok);
     assert_eq!(set_real(&f, lf::S_OWN, 1000.0), Status::Ok);
     assert_eq!(set_real(&f, lf::RADAR_GAP, 60.0), Status::Ok);
@@ -303,7 +393,10 @@ fn the_lead_follower_computes_a_command() {
     // 36 m too far behind a leader at the same speed on a level-ish road: the follower pulls.
     let (_, torque) = get_real(&f, lf::ENGINE_TORQUE);
     let (_, brake) = get_real(&f, lf::BRAKE_FORCE_CMD);
-    assert!(torque > 0.0 && brake == 0.0, "torque {torque}, brake {brake}");
+    assert!(
+        torque > 0.0 && brake == 0.0,
+        "torque {torque}, brake {brake}"
+    );
     let (_, v10) = get_real(&f, lf::V_LEADER_PRED_10);
     assert!((v10 - 22.0).abs() < 1e-9, "constant-speed predictor: {v10}");
 }

@@ -4,7 +4,10 @@
 use std::path::PathBuf;
 use std::str::FromStr;
 
-use fmi_schema::fmi2::{Causality as XCausality, Fmi2ModelDescription, ScalarVariableElement, Variability as XVariability};
+use fmi_schema::fmi2::{
+    Causality as XCausality, Fmi2ModelDescription, ScalarVariableElement,
+    Variability as XVariability,
+};
 use leadpredict_fmu::table::{Causality, Kind, Variability};
 use leadpredict_fmu::{models, xml};
 
@@ -84,7 +87,13 @@ fn committed_xml_parses_and_matches_the_table_field_by_field() {
             .filter(|(_, v)| v.causality == Causality::Output)
             .map(|(i, _)| i as u32 + 1)
             .collect();
-        let listed: Vec<u32> = md.model_structure.outputs.unknowns.iter().map(|u| u.index).collect();
+        let listed: Vec<u32> = md
+            .model_structure
+            .outputs
+            .unknowns
+            .iter()
+            .map(|u| u.index)
+            .collect();
         assert_eq!(listed, outputs, "{}", def.model_name);
         let initial: Vec<u32> = md
             .model_structure

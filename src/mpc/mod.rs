@@ -56,8 +56,14 @@ pub struct MpcConfig {
     pub dropout_hold_s: f64,
     /// Leader deceleration guarded against while the radar is blind [m/s^2] (0: trust the prediction).
     pub dropout_leader_decel_mps2: f64,
-    /// Deceleration when the target is lost for longer than the hold [m/s^2].
+    /// Deceleration when the target is lost for longer than the hold at close range [m/s^2].
     pub lost_target_decel_mps2: f64,
+    /// A target last seen farther than this [m] was lost by range (the follower fell behind),
+    /// not by a sensor fault: then the follower drives on towards `v_max_mps` to catch up.
+    pub lost_far_gap_m: f64,
+    /// The emergency law also takes over when stopping behind the leader (braking at its
+    /// measured deceleration) needs more than this deceleration [m/s^2].
+    pub emergency_trigger_decel_mps2: f64,
     /// Gains of the emergency gap law: on gap error [1/s^2] and relative speed [1/s].
     pub emergency_k_gap: f64,
     pub emergency_k_speed: f64,
@@ -86,6 +92,8 @@ impl Default for MpcConfig {
             dropout_hold_s: 8.0,
             dropout_leader_decel_mps2: 3.0,
             lost_target_decel_mps2: 0.5,
+            lost_far_gap_m: 100.0,
+            emergency_trigger_decel_mps2: 2.0,
             emergency_k_gap: 0.2,
             emergency_k_speed: 1.0,
             emergency_floor_m: 2.0,
@@ -145,6 +153,11 @@ impl MpcConfig {
             ("dropout_hold_s", self.dropout_hold_s),
             ("dropout_leader_decel_mps2", self.dropout_leader_decel_mps2),
             ("lost_target_decel_mps2", self.lost_target_decel_mps2),
+            ("lost_far_gap_m", self.lost_far_gap_m),
+            (
+                "emergency_trigger_decel_mps2",
+                self.emergency_trigger_decel_mps2,
+            ),
             ("emergency_k_gap", self.emergency_k_gap),
             ("emergency_k_speed", self.emergency_k_speed),
             ("emergency_floor_m", self.emergency_floor_m),
@@ -193,7 +206,8 @@ impl MpcConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum FallbackReason {
-    /// The radar (or the propagated estimate while blind) reports a gap below the safe distance.
+    /// The radar (or the propagated estimate while blind) reports a gap below the safe distance,
+    /// or stopping behind the braking leader needs more than `emergency_trigger_decel_mps2`.
     GapBelowSafe,
     /// The last QP failed or was infeasible.
     QpFailed,
@@ -294,6 +308,10 @@ pub struct MpcFollower {
     qp: MpcQp,
     horizon: Horizon,
     last_seen: Option<Sighting>,
+    /// Radar gap when the leader was last seen [m].
+    last_gap_m: f64,
+    /// Leader speed samples of the last second (time, speed) for its acceleration.
+    lead_history: std::collections::VecDeque<(f64, f64)>,
     next_solve_t: f64,
     forces: Forces,
     u_prev_n: f64,
@@ -335,6 +353,8 @@ impl MpcFollower {
             road,
             horizon,
             last_seen: None,
+            last_gap_m: f64::NAN,
+            lead_history: std::collections::VecDeque::new(),
             next_solve_t: f64::NEG_INFINITY,
             forces: Forces::default(),
             u_prev_n: 0.0,
@@ -420,6 +440,57 @@ impl MpcFollower {
         };
         self.predictor.observe(&obs);
         self.last_seen = Some(Sighting { t: input.t, obs });
+        self.last_gap_m = input.radar.gap_m;
+        self.lead_history.push_back((input.t, obs.v));
+        while self
+            .lead_history
+            .front()
+            .is_some_and(|&(t, _)| t < input.t - 1.0 - 1e-9)
+        {
+            self.lead_history.pop_front();
+        }
+    }
+
+    /// Leader acceleration [m/s^2]: least-squares slope of its speed over the last second (the
+    /// radar speed noise of 0.125 m/s gives a slope noise of about 0.14 m/s^2 at 10 Hz).
+    fn leader_accel(&self) -> f64 {
+        let n = self.lead_history.len();
+        if n < 5 {
+            return 0.0;
+        }
+        let (mt, mv) = self
+            .lead_history
+            .iter()
+            .fold((0.0, 0.0), |(a, b), &(t, v)| (a + t, b + v));
+        let (mt, mv) = (mt / n as f64, mv / n as f64);
+        let (mut sxy, mut sxx) = (0.0, 0.0);
+        for &(t, v) in &self.lead_history {
+            sxy += (t - mt) * (v - mv);
+            sxx += (t - mt) * (t - mt);
+        }
+        if sxx > 0.0 {
+            sxy / sxx
+        } else {
+            0.0
+        }
+    }
+
+    /// Deceleration the follower needs to stop `floor` behind a leader at `gap` that keeps
+    /// braking at `a_lead` (< 0) to a stop, or, when it does not brake, to match its speed.
+    fn required_decel(&self, gap: f64, v_own: f64, v_lead: f64, a_lead: f64) -> f64 {
+        let room = gap - self.config.emergency_floor_m;
+        if room <= 0.1 {
+            return f64::INFINITY;
+        }
+        let closing = (v_own - v_lead).max(0.0);
+        let matching = closing * closing / (2.0 * room);
+        if a_lead < -0.5 {
+            let lead_stop = v_lead.max(0.0).powi(2) / (2.0 * -a_lead);
+            let stopping = v_own.max(0.0).powi(2) / (2.0 * (room + lead_stop));
+            matching.max(stopping)
+        } else {
+            matching
+        }
     }
 
     /// Leader (rear position, speed) now: measured, or propagated from the prediction while blind.
@@ -485,15 +556,24 @@ impl MpcFollower {
         } else {
             0.0
         };
+        // A leader measured braking is assumed to keep braking for the safety constraint.
+        let a_lead = self.leader_accel();
+        let braking = present && a_lead < -0.5;
+        let v_lead_now = seen.obs.v.max(0.0);
+        let rear_now = input.gps.position_m + input.radar.gap_m;
         for &tk in &tau {
             let (s, v) = sample_trajectory(&traj, t + tk);
             let rear = s + offset - len;
             leader_rear_s.push(rear);
             leader_v.push(v.max(0.0));
-            let safe = if present {
-                rear
-            } else {
+            let safe = if !present {
                 rear.min(self.worst_case(&seen, t + tk).0 - len)
+            } else if braking {
+                let stop = v_lead_now / -a_lead;
+                let tt = tk.min(stop);
+                rear.min(rear_now + v_lead_now * tt + 0.5 * a_lead * tt * tt)
+            } else {
+                rear
             };
             leader_safe_s.push(safe);
         }
@@ -569,10 +649,18 @@ impl MpcFollower {
                 let gap = rear - input.gps.position_m;
                 let rel = v_lead - v;
                 let law = c.emergency_k_gap * (gap - c.safe_gap_m()) + c.emergency_k_speed * rel;
-                let closing = (-rel).max(0.0);
-                let room = (gap - c.emergency_floor_m).max(0.1);
-                let kinematic = -closing * closing / (2.0 * room);
+                let a_lead = if input.radar.target_present {
+                    self.leader_accel()
+                } else {
+                    -c.dropout_leader_decel_mps2
+                };
+                // 20 % margin on what kinematics demand.
+                let kinematic = -1.2 * self.required_decel(gap, v, v_lead, a_lead).min(1e3);
                 law.min(kinematic).min(0.0)
+            }
+            // Lost by range: drive on like a free-driving ACC to catch up.
+            None if self.last_gap_m > c.lost_far_gap_m => {
+                (0.3 * (c.v_max_mps - v)).clamp(-c.lost_target_decel_mps2, 0.5)
             }
             None => -c.lost_target_decel_mps2,
         };
@@ -628,9 +716,21 @@ impl FollowerController for MpcFollower {
         let leader = self.leader_now(input);
         let safe = self.config.safe_gap_m();
         let gap_now = leader.map(|(rear, _)| rear - input.gps.position_m);
+        let required = match leader {
+            Some((rear, v_lead)) if present => self.required_decel(
+                rear - input.gps.position_m,
+                input.gps.speed_mps,
+                v_lead,
+                self.leader_accel(),
+            ),
+            _ => 0.0,
+        };
         let mut fallback = match gap_now {
             None => Some(FallbackReason::TargetLost),
             Some(g) if g < safe => Some(FallbackReason::GapBelowSafe),
+            Some(_) if required > self.config.emergency_trigger_decel_mps2 => {
+                Some(FallbackReason::GapBelowSafe)
+            }
             Some(g) if self.in_emergency && g < safe + self.config.emergency_exit_margin_m => {
                 Some(FallbackReason::GapBelowSafe)
             }

@@ -6,12 +6,22 @@
 //! [types.truck_lead_cc]
 //! controller = "cc"                # cc | lacc (target trucks), acc | mpc (followers)
 //! v_cc_kmh = 80
+//! [types.truck_follower]
+//! controller = "mpc"
+//! predictor = "auto"               # config::predictor_names(); "constant" is the baseline
+//! [types.truck_follower.mpc]       # leadpredict::mpc::MpcConfig fields
+//! desired_gap_m = 24
 //! ```
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use std::sync::Arc;
+
 use leadpredict::control::SetSpeeds;
+use leadpredict::mpc::MpcConfig;
+use leadpredict::predict::{self, Predictor};
+use leadpredict::road::Road;
 use leadpredict::sensor::SensorConfig;
 use leadpredict::vehicle::presets;
 use serde::{Deserialize, Serialize};
@@ -53,14 +63,26 @@ fn default_acc_time_gap() -> f64 {
     1.8
 }
 
-/// How a follower predicts the truck ahead (used by the MPC follower).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum PredictorKind {
-    /// The constant-speed baseline.
-    Constant,
-    /// The learning predictor of leadpredict::predict (when available).
-    Learning,
+/// Predictor names a follower's `predictor` field accepts: those of
+/// `leadpredict::predict::make`, plus `auto` (the CC/LACC classifier) where `make` lacks it.
+pub fn predictor_names() -> Vec<&'static str> {
+    let mut names: Vec<&'static str> = predict::PREDICTOR_NAMES.to_vec();
+    if !names.contains(&"auto") {
+        names.push("auto");
+    }
+    names
+}
+
+/// Builds a follower's leader predictor by name (see [`predictor_names`]).
+pub fn make_predictor(name: &str, road: Arc<Road>) -> Result<Box<dyn Predictor>, String> {
+    match predict::make(name, Arc::clone(&road)) {
+        Ok(p) => Ok(p),
+        Err(_) if name == "auto" => Ok(Box::new(predict::AutoPredictor::new(road))),
+        Err(_) => Err(format!(
+            "unknown predictor `{name}`; valid names: {}",
+            predictor_names().join(", ")
+        )),
+    }
 }
 
 /// The controller of one vehicle type.
@@ -99,12 +121,17 @@ pub enum TypeControl {
         max_speed_kmh: f64,
     },
     /// The predictor + MPC follower (leadpredict::mpc); `mpc` holds its settings.
+    /// Without a vehicle ahead in radar range the truck cruises at `free_speed_kmh` (CC with
+    /// downhill speed control at `max_speed_kmh`).
     Mpc {
-        predictor: PredictorKind,
+        /// A name from [`predictor_names`] (`constant` is the baseline).
+        predictor: String,
         #[serde(default = "default_v_cc")]
         free_speed_kmh: f64,
+        #[serde(default = "default_v_dhsc")]
+        max_speed_kmh: f64,
         #[serde(default)]
-        mpc: toml::Table,
+        mpc: MpcConfig,
     },
 }
 
@@ -185,7 +212,26 @@ impl TypeControl {
                 }
                 Ok(())
             }
-            TypeControl::Mpc { free_speed_kmh, .. } => positive("free_speed_kmh", free_speed_kmh),
+            TypeControl::Mpc {
+                ref predictor,
+                free_speed_kmh,
+                max_speed_kmh,
+                ref mpc,
+            } => {
+                if !predictor_names().contains(&predictor.as_str()) {
+                    return Err(format!(
+                        "predictor = {predictor:?} is not known; valid names: {}",
+                        predictor_names().join(", ")
+                    ));
+                }
+                positive("free_speed_kmh", free_speed_kmh)?;
+                if max_speed_kmh < free_speed_kmh {
+                    return Err(format!(
+                        "max_speed_kmh = {max_speed_kmh} must not be below free_speed_kmh = {free_speed_kmh}"
+                    ));
+                }
+                mpc.validate()
+            }
         }
     }
 }
@@ -347,6 +393,25 @@ time_gap_s = 1.5
             e.contains("[types.lead]") && e.contains("v_dhsc_kmh"),
             "{e}"
         );
+        let mpc = GOOD.replace(
+            "controller = \"acc\"\ntime_gap_s = 1.5",
+            "controller = \"mpc\"\npredictor = \"learning\"",
+        );
+        let e = Config::parse(&mpc, p).unwrap_err().to_string();
+        assert!(
+            e.contains("[types.follow]") && e.contains("learning") && e.contains("switched_arx"),
+            "{e}"
+        );
+        let mpc = mpc.replace("learning", "auto");
+        assert!(Config::parse(&mpc, p).is_ok());
+        let e = Config::parse(&format!("{mpc}[types.follow.mpc]\ndesired_gapp_m = 20\n"), p)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("s.toml") && e.contains("desired_gapp_m"), "{e}");
+        let e = Config::parse(&format!("{mpc}[types.follow.mpc]\nmin_gap_fraction = 2\n"), p)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("[types.follow]") && e.contains("min_gap_fraction"), "{e}");
         let e = Config::parse(&format!("truck = \"bus\"\n{GOOD}"), p)
             .unwrap_err()
             .to_string();

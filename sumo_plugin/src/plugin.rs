@@ -11,14 +11,16 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
-use leadpredict::control::{self, ControllerKind, TargetController};
+use leadpredict::control::{self, ControllerKind, SetSpeeds, TargetController};
 use leadpredict::follow::{FollowerController, FollowerInput, GapAcc};
+use leadpredict::mpc::{MpcConfig, MpcFollower};
 use leadpredict::road::Road;
 use leadpredict::sensor::{GpsReading, RadarReading, Sensors};
-use leadpredict::vehicle::{presets, Command, Truck, TruckParams};
+use leadpredict::vehicle::{presets, Command, StepReport, Truck, TruckParams};
+use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::config::{Config, TypeControl};
+use crate::config::{make_predictor, Config, TypeControl};
 use crate::route::RouteGeometry;
 use crate::sumo::{Sumo, SumoError};
 
@@ -46,10 +48,11 @@ pub enum RunError {
     },
 }
 
-/// Builds a follower controller for a vehicle type. The default handles `acc`; the MPC follower
-/// plugs in through [`Runner::with_follower_factory`] until it is wired in by default.
+/// Builds a follower controller for an `acc` vehicle type (`mpc` types get [`MpcBrain`]); replace
+/// it with [`Runner::with_follower_factory`] to try another gap controller.
 pub type FollowerFactory = Box<
-    dyn Fn(
+    dyn Sync
+        + Fn(
         &str,
         &TypeControl,
         &Arc<Road>,
@@ -122,11 +125,6 @@ pub fn default_follower(
             free_speed_kmh / 3.6,
             max_speed_kmh / 3.6,
         ))),
-        TypeControl::Mpc { .. } => Err(format!(
-            "[types.{vtype}]: controller = \"mpc\" needs the MPC follower (leadpredict::mpc), which has no \
-             FollowerController in this build yet; use controller = \"acc\" or register it with \
-             Runner::with_follower_factory"
-        )),
         _ => Err(format!("[types.{vtype}]: {} is not a follower controller", control.name())),
     }
 }
@@ -176,6 +174,87 @@ fn safety_accel(radar: &RadarReading, truck: &Truck) -> Option<f64> {
     (needed > COMFORT_DECEL).then(|| -needed.min(max_decel))
 }
 
+/// The predictor + MPC follower of one truck, rebuilt with a fresh predictor whenever the radar
+/// target changes (a cut-in, or the leader leaving the lane): what the predictor learned about one
+/// vehicle says nothing about the next. With nothing ahead in radar range the truck cruises.
+pub struct MpcBrain {
+    predictor: String,
+    config: MpcConfig,
+    road: Arc<Road>,
+    params: TruckParams,
+    follower: Option<MpcFollower>,
+    cruise: Box<dyn TargetController>,
+    solves: usize,
+    solve_ms_sum: f64,
+    solve_ms_max: f64,
+    fallback_steps: u32,
+}
+
+impl MpcBrain {
+    pub fn new(
+        predictor: &str,
+        config: MpcConfig,
+        cruise: SetSpeeds,
+        road: Arc<Road>,
+        params: TruckParams,
+    ) -> Result<MpcBrain, String> {
+        // Fail at departure, not at the first cut-in.
+        make_predictor(predictor, Arc::clone(&road))?;
+        Ok(MpcBrain {
+            predictor: predictor.to_string(),
+            config,
+            road,
+            params,
+            follower: None,
+            cruise: control::make(ControllerKind::Cc, cruise),
+            solves: 0,
+            solve_ms_sum: 0.0,
+            solve_ms_max: 0.0,
+            fallback_steps: 0,
+        })
+    }
+
+    /// A new radar target (`Some(leader length [m])`) or none.
+    pub fn retarget(&mut self, leader_length_m: Option<f64>) {
+        self.fold_solve_times();
+        self.follower = leader_length_m.map(|len| {
+            let config = MpcConfig {
+                leader_length_m: len,
+                ..self.config.clone()
+            };
+            let predictor = make_predictor(&self.predictor, Arc::clone(&self.road))
+                .expect("checked in MpcBrain::new");
+            MpcFollower::new(config, predictor, Arc::clone(&self.road), &self.params)
+        });
+    }
+
+    fn fold_solve_times(&mut self) {
+        if let Some(f) = &self.follower {
+            let times = f.solve_times_ms();
+            self.solves += times.len();
+            self.solve_ms_sum += times.iter().sum::<f64>();
+            self.solve_ms_max = times.iter().copied().fold(self.solve_ms_max, f64::max);
+        }
+    }
+
+    pub fn follower(&self) -> Option<&MpcFollower> {
+        self.follower.as_ref()
+    }
+
+    fn command(&mut self, input: &FollowerInput, truck: &Truck, road: &Road, dt: f64) -> Command {
+        match &mut self.follower {
+            Some(f) => {
+                let cmd = f.command(input, truck, road, dt);
+                if f.status().fallback.is_some() {
+                    self.fallback_steps += 1;
+                }
+                cmd
+            }
+            None => self.cruise.command(truck, road, input.t, dt),
+        }
+    }
+}
+
 enum Brain {
     /// A target truck: its CC/LACC, with an ACC that takes over behind slower traffic.
     Target {
@@ -183,6 +262,7 @@ enum Brain {
         acc: TimeGapAcc,
     },
     Follower(Box<dyn FollowerController>),
+    Mpc(Box<MpcBrain>),
 }
 
 /// Per-truck results.
@@ -210,10 +290,30 @@ pub struct TruckSummary {
     /// Smallest gap / own speed while above 5 m/s [s].
     pub min_time_gap_s: Option<f64>,
     pub leader_changes: u32,
+    /// Safe distance of an MPC follower [m] (`min_gap_fraction` x `desired_gap_m`).
+    pub safe_gap_m: Option<f64>,
+    /// Radar target changes that put a vehicle ahead closer than the safe distance.
+    pub cut_ins: Vec<CutIn>,
+    /// Smallest gap outside cut-in recoveries (from a cut-in until the gap is back above the safe
+    /// distance) [m].
+    pub min_gap_outside_cut_ins_m: Option<f64>,
+    /// MPC: QP solves, their mean and largest wall time [ms], control steps on the safety law.
+    pub mpc_solves: usize,
+    pub mpc_solve_ms_mean: Option<f64>,
+    pub mpc_solve_ms_max: Option<f64>,
+    pub mpc_fallback_steps: u32,
     /// Steps in which SUMO's safe-speed check drove slower than the model asked.
     pub sumo_speed_overrides: u32,
     /// Steps in which the plugin's safety layer overrode the controller.
     pub safety_interventions: u32,
+}
+
+/// A vehicle that became the radar target closer than the safe distance.
+#[derive(Debug, Clone, Serialize)]
+pub struct CutIn {
+    pub t: f64,
+    pub leader: String,
+    pub gap_m: f64,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -252,6 +352,13 @@ struct Controlled {
     asked_speed: Option<f64>,
     leader: Option<String>,
     leader_changes: u32,
+    safe_gap_m: Option<f64>,
+    cut_ins: Vec<CutIn>,
+    in_cut_in: bool,
+    gap_min_outside_cut_ins: f64,
+    /// This step's inputs (read from SUMO on the main thread) and outputs.
+    step_input: Option<StepInput>,
+    report: Option<StepReport>,
     gap_min: f64,
     gap_time_sum: f64,
     gap_time: f64,
@@ -261,8 +368,70 @@ struct Controlled {
     interventions: u32,
 }
 
+/// What the controller of one truck sees this step.
+#[derive(Debug, Clone, Copy)]
+struct StepInput {
+    t: f64,
+    radar: RadarReading,
+    gps: GpsReading,
+}
+
 impl Controlled {
-    fn summary(&self, id: &str, end_s: f64, arrived: bool) -> TruckSummary {
+    /// Controller (when due) and truck model over one SUMO step: no SUMO calls, so trucks run in
+    /// parallel.
+    fn advance(&mut self, control_period_s: f64, dt: f64) {
+        let Some(StepInput { t, radar, gps }) = self.step_input.take() else {
+            return;
+        };
+        if t + 1e-9 >= self.next_control_t {
+            self.next_control_t += control_period_s;
+            let input = FollowerInput { t, gps, radar };
+            let period = control_period_s;
+            let mut cmd = match &mut self.brain {
+                Brain::Target { controller, acc } => {
+                    let cruise = controller.command(&self.truck, &self.road, t, period);
+                    if radar.target_present {
+                        let follow = acc.command(&input, &self.truck, &self.road, period);
+                        if net_force(&self.truck, &follow) < net_force(&self.truck, &cruise) {
+                            follow
+                        } else {
+                            cruise
+                        }
+                    } else {
+                        cruise
+                    }
+                }
+                Brain::Follower(f) => f.command(&input, &self.truck, &self.road, period),
+                Brain::Mpc(m) => m.command(&input, &self.truck, &self.road, period),
+            };
+            if let Some(a) = safety_accel(&radar, &self.truck) {
+                let safe = accel_command(&self.truck, self.road.angle(self.truck.s), a);
+                if net_force(&self.truck, &safe) < net_force(&self.truck, &cmd) {
+                    cmd = safe;
+                    self.interventions += 1;
+                }
+            }
+            self.cmd = cmd;
+        }
+        self.report = Some(self.truck.step(&self.road, &self.cmd, dt));
+    }
+
+    fn summary(&mut self, id: &str, end_s: f64, arrived: bool) -> TruckSummary {
+        let (mpc_solves, mpc_solve_ms_mean, mpc_solve_ms_max, mpc_fallback_steps) =
+            match &mut self.brain {
+                Brain::Mpc(m) => {
+                    m.fold_solve_times();
+                    m.follower = None;
+                    let n = m.solves;
+                    (
+                        n,
+                        (n > 0).then(|| m.solve_ms_sum / n as f64),
+                        (n > 0).then_some(m.solve_ms_max),
+                        m.fallback_steps,
+                    )
+                }
+                _ => (0, None, None, 0),
+            };
         let distance = self.truck.s - self.start_s;
         let per_100km = |g: f64| {
             if distance > 0.0 {
@@ -296,6 +465,13 @@ impl Controlled {
             mean_gap_m: (self.gap_time > 0.0).then(|| self.gap_time_sum / self.gap_time),
             min_time_gap_s: finite(self.time_gap_min),
             leader_changes: self.leader_changes,
+            safe_gap_m: self.safe_gap_m,
+            cut_ins: self.cut_ins.clone(),
+            min_gap_outside_cut_ins_m: finite(self.gap_min_outside_cut_ins),
+            mpc_solves,
+            mpc_solve_ms_mean,
+            mpc_solve_ms_max,
+            mpc_fallback_steps,
             sumo_speed_overrides: self.overrides,
             safety_interventions: self.interventions,
         }
@@ -372,6 +548,24 @@ impl Runner {
                     acc: TimeGapAcc::new(acc_time_gap_s, 5.0, speeds.v_cc, speeds.v_dhsc),
                 }
             }
+            TypeControl::Mpc {
+                ref predictor,
+                free_speed_kmh,
+                max_speed_kmh,
+                ref mpc,
+            } => Brain::Mpc(Box::new(
+                MpcBrain::new(
+                    predictor,
+                    mpc.clone(),
+                    SetSpeeds {
+                        v_cc: free_speed_kmh / 3.6,
+                        v_dhsc: max_speed_kmh / 3.6,
+                    },
+                    Arc::clone(road),
+                    params.clone(),
+                )
+                .map_err(|e| RunError::Setup(format!("[types.{vtype}]: {e}")))?,
+            )),
             _ => Brain::Follower(
                 (self.follower_factory)(vtype, control, road, params).map_err(RunError::Setup)?,
             ),
@@ -425,7 +619,7 @@ impl Runner {
             t = sumo.time()?;
 
             for id in sumo.arrived()? {
-                if let Some(c) = active.remove(&id) {
+                if let Some(mut c) = active.remove(&id) {
                     done.push(c.summary(&id, t, true));
                 }
             }
@@ -458,6 +652,10 @@ impl Runner {
                 );
                 let truck = Truck::new(params.clone(), s, sumo.speed(&id)?);
                 let brain = self.brain(&vtype, control, &road, &params)?;
+                let safe_gap_m = match control {
+                    TypeControl::Mpc { mpc, .. } => Some(mpc.safe_gap_m()),
+                    _ => None,
+                };
                 active.insert(
                     id.clone(),
                     Controlled {
@@ -475,6 +673,12 @@ impl Runner {
                         asked_speed: None,
                         leader: None,
                         leader_changes: 0,
+                        safe_gap_m,
+                        cut_ins: Vec::new(),
+                        in_cut_in: false,
+                        gap_min_outside_cut_ins: f64::INFINITY,
+                        step_input: None,
+                        report: None,
                         gap_min: f64::INFINITY,
                         gap_time_sum: 0.0,
                         gap_time: 0.0,
@@ -486,6 +690,8 @@ impl Runner {
                 );
             }
 
+            // Read SUMO (main thread: libsumo is not thread-safe).
+            let mut truths = Vec::with_capacity(active.len());
             for (id, c) in active.iter_mut() {
                 let v_sumo = sumo.speed(id)?;
                 if let Some(asked) = c.asked_speed {
@@ -509,8 +715,25 @@ impl Runner {
                 };
                 let leader_id = leader.as_ref().map(|l| l.id.clone());
                 if leader_id != c.leader {
-                    if leader_id.is_some() {
+                    if let Some(l) = &leader {
                         c.leader_changes += 1;
+                        if c.safe_gap_m.is_some_and(|safe| l.gap_m < safe) {
+                            c.in_cut_in = true;
+                            c.cut_ins.push(CutIn {
+                                t,
+                                leader: l.id.clone(),
+                                gap_m: l.gap_m,
+                            });
+                        } else {
+                            c.in_cut_in = false;
+                        }
+                    }
+                    if let Brain::Mpc(m) = &mut c.brain {
+                        let length = match &leader {
+                            Some(l) => Some(sumo.length(&l.id)?),
+                            None => None,
+                        };
+                        m.retarget(length);
                     }
                     c.leader = leader_id;
                 }
@@ -521,41 +744,28 @@ impl Runner {
                     if v_sumo > 5.0 {
                         c.time_gap_min = c.time_gap_min.min(l.gap_m / v_sumo);
                     }
-                }
-
-                let radar = c.sensors.radar(t, dt, truth);
-                let gps: GpsReading = c.sensors.gps(c.truck.s, c.truck.v);
-                if t + 1e-9 >= c.next_control_t {
-                    c.next_control_t += cfg.control_period_s;
-                    let input = FollowerInput { t, gps, radar };
-                    let period = cfg.control_period_s;
-                    let mut cmd = match &mut c.brain {
-                        Brain::Target { controller, acc } => {
-                            let cruise = controller.command(&c.truck, &c.road, t, period);
-                            if radar.target_present {
-                                let follow = acc.command(&input, &c.truck, &c.road, period);
-                                if net_force(&c.truck, &follow) < net_force(&c.truck, &cruise) {
-                                    follow
-                                } else {
-                                    cruise
-                                }
-                            } else {
-                                cruise
-                            }
-                        }
-                        Brain::Follower(f) => f.command(&input, &c.truck, &c.road, period),
-                    };
-                    if let Some(a) = safety_accel(&radar, &c.truck) {
-                        let safe = accel_command(&c.truck, c.road.angle(c.truck.s), a);
-                        if net_force(&c.truck, &safe) < net_force(&c.truck, &cmd) {
-                            cmd = safe;
-                            c.interventions += 1;
-                        }
+                    if c.in_cut_in && c.safe_gap_m.is_some_and(|safe| l.gap_m >= safe) {
+                        c.in_cut_in = false;
                     }
-                    c.cmd = cmd;
+                    if !c.in_cut_in {
+                        c.gap_min_outside_cut_ins = c.gap_min_outside_cut_ins.min(l.gap_m);
+                    }
                 }
-                let report = c.truck.step(&c.road, &c.cmd, dt);
-                if let Some(w) = trace.as_mut() {
+                let radar = c.sensors.radar(t, dt, truth);
+                let gps = c.sensors.gps(c.truck.s, c.truck.v);
+                c.step_input = Some(StepInput { t, radar, gps });
+                truths.push((v_sumo, truth, fuel_sumo_gps));
+            }
+
+            // Controllers and truck models: independent per truck.
+            let period = cfg.control_period_s;
+            active
+                .par_iter_mut()
+                .for_each(|(_, c)| c.advance(period, dt));
+
+            // Push the model speeds to SUMO.
+            for ((id, c), (v_sumo, truth, fuel_sumo_gps)) in active.iter_mut().zip(truths) {
+                if let (Some(w), Some(report)) = (trace.as_mut(), c.report.as_ref()) {
                     let row = TraceRow {
                         t,
                         id,
@@ -581,7 +791,7 @@ impl Runner {
                 c.asked_speed = Some(c.truck.v);
             }
         }
-        for (id, c) in &active {
+        for (id, c) in active.iter_mut() {
             done.push(c.summary(id, t, false));
         }
         done.sort_by(|a, b| a.id.cmp(&b.id));
@@ -622,11 +832,32 @@ pub fn write_outputs(summary: &RunSummary, dir: &Path) -> Result<(), RunError> {
         file: csv_path.clone(),
         source: e.into(),
     })?;
-    for truck in &summary.trucks {
-        w.serialize(truck).map_err(|e| RunError::Output {
-            file: csv_path.clone(),
-            source: e.into(),
-        })?;
+    // One column per summary field; the cut-in list becomes `t:leader:gap` entries.
+    let csv_error = |e: csv::Error| RunError::Output {
+        file: csv_path.clone(),
+        source: e.into(),
+    };
+    for (i, truck) in summary.trucks.iter().enumerate() {
+        let serde_json::Value::Object(fields) =
+            serde_json::to_value(truck).expect("summary serialises")
+        else {
+            unreachable!("a struct serialises to an object")
+        };
+        if i == 0 {
+            w.write_record(fields.keys()).map_err(csv_error)?;
+        }
+        let cells = fields.iter().map(|(key, value)| match value {
+            serde_json::Value::Null => String::new(),
+            serde_json::Value::String(s) => s.clone(),
+            serde_json::Value::Array(_) if key == "cut_ins" => truck
+                .cut_ins
+                .iter()
+                .map(|c| format!("{:.1}:{}:{:.1}", c.t, c.leader, c.gap_m))
+                .collect::<Vec<_>>()
+                .join(" "),
+            other => other.to_string(),
+        });
+        w.write_record(cells).map_err(csv_error)?;
     }
     w.flush().map_err(io(csv_path))?;
     Ok(())

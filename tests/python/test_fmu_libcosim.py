@@ -28,7 +28,8 @@ def test_platoon_runs_in_libcosim(fmus):
     assert ex.real_initial_value(leader, tv["s0"], LEADER_S0)
     assert ex.real_initial_value(plant, tv["s0"], LEADER_S0 - GAP0)
     for name in ("engine_torque_cmd", "brake_force_cmd"):
-        assert ex.connect_real_variables(ctl, cv[name], plant, tv[name])
+        # This call returns libcosim's raw C status (0: success).
+        assert ex.connect_real_variables(ctl, cv[name], plant, tv[name]) == 0
     observer = CosimObserver.create_last_value()
     assert ex.add_observer(observer)
     radar = CosimManipulator.create_override()
@@ -44,7 +45,7 @@ def test_platoon_runs_in_libcosim(fmus):
         gaps.append(ls - fs)
         radar.slave_real_values(ctl, inputs, [fv, fs, max(ls - fs, 0.0), lv - fv])
     status = ex.status()
-    assert abs(status.current_time * 1e-9 - 200.0) < 1e-6
+    assert abs(status.current_time - 200.0) < 1e-6
     assert min(gaps) > 5.0, min(gaps)
     fuel = observer.last_real_values(plant, [tv["fuel_used"]])[0]
     assert fuel > 0.0

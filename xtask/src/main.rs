@@ -41,7 +41,9 @@ fn target_dir(root: &Path) -> PathBuf {
 }
 
 fn run(cmd: &mut Command) -> Result<()> {
-    let status = cmd.status().with_context(|| format!("cannot run {cmd:?}"))?;
+    let status = cmd
+        .status()
+        .with_context(|| format!("cannot run {cmd:?}"))?;
     if !status.success() {
         bail!("{cmd:?} failed with {status}");
     }
@@ -62,7 +64,12 @@ fn model_description_tool(target: &Path) -> PathBuf {
     target.join("release").join("fmu-model-description")
 }
 
-fn add_file(zip: &mut zip::ZipWriter<std::fs::File>, name: &str, bytes: &[u8], executable: bool) -> Result<()> {
+fn add_file(
+    zip: &mut zip::ZipWriter<std::fs::File>,
+    name: &str,
+    bytes: &[u8],
+    executable: bool,
+) -> Result<()> {
     let options = zip::write::SimpleFileOptions::default()
         .compression_method(zip::CompressionMethod::Deflated)
         .unix_permissions(if executable { 0o755 } else { 0o644 });
@@ -87,10 +94,19 @@ fn pack(root: &Path, target: &Path, doc_dir: &Path, model: &str) -> Result<PathB
         false,
     )?;
     let library = target.join("release").join("libleadpredict_fmu.so");
-    add_file(&mut zip, &format!("binaries/linux64/{model}.so"), &read(&library)?, true)?;
+    add_file(
+        &mut zip,
+        &format!("binaries/linux64/{model}.so"),
+        &read(&library)?,
+        true,
+    )?;
     for res in RESOURCES {
         let path = root.join(res);
-        let name = path.file_name().expect("file").to_string_lossy().into_owned();
+        let name = path
+            .file_name()
+            .expect("file")
+            .to_string_lossy()
+            .into_owned();
         add_file(&mut zip, &format!("resources/{name}"), &read(&path)?, false)?;
     }
     add_file(
@@ -123,16 +139,18 @@ fn fmu() -> Result<()> {
 
 fn model_description() -> Result<()> {
     let root = workspace_root();
-    run(cargo().current_dir(&root).args([
-        "run",
-        "-q",
-        "-p",
-        "leadpredict-fmu",
-        "--bin",
-        "fmu-model-description",
-        "--",
-    ])
-    .arg(root.join("modelDescription")))
+    run(cargo()
+        .current_dir(&root)
+        .args([
+            "run",
+            "-q",
+            "-p",
+            "leadpredict-fmu",
+            "--bin",
+            "fmu-model-description",
+            "--",
+        ])
+        .arg(root.join("modelDescription")))
 }
 
 fn main() {

@@ -9,7 +9,11 @@ fn main() {
     let check = args.iter().any(|a| a == "--check");
     let doc = args.iter().any(|a| a == "--doc");
     args.retain(|a| !a.starts_with("--"));
-    let dir = PathBuf::from(args.first().map(String::as_str).unwrap_or("modelDescription"));
+    let dir = PathBuf::from(
+        args.first()
+            .map(String::as_str)
+            .unwrap_or("modelDescription"),
+    );
     let mut stale = Vec::new();
     for def in leadpredict_fmu::models() {
         if let Err(e) = def.check() {
@@ -17,7 +21,10 @@ fn main() {
             std::process::exit(1);
         }
         let (path, text) = if doc {
-            (dir.join(format!("{}.html", def.model_name)), leadpredict_fmu::doc::html(def))
+            (
+                dir.join(format!("{}.html", def.model_name)),
+                leadpredict_fmu::doc::html(def),
+            )
         } else {
             (
                 dir.join(format!("{}.xml", def.model_name)),
@@ -28,7 +35,9 @@ fn main() {
             if std::fs::read_to_string(&path).ok().as_deref() != Some(text.as_str()) {
                 stale.push(path.display().to_string());
             }
-        } else if let Err(e) = std::fs::create_dir_all(&dir).and_then(|_| std::fs::write(&path, text)) {
+        } else if let Err(e) =
+            std::fs::create_dir_all(&dir).and_then(|_| std::fs::write(&path, text))
+        {
             eprintln!("error: {}: {e}", path.display());
             std::process::exit(1);
         } else {

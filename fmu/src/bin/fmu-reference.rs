@@ -25,7 +25,8 @@ fn fail(message: String) -> ! {
 }
 
 fn road() -> Road {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/roads/vecto301_long_haul_10m.csv");
+    let path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/roads/vecto301_long_haul_10m.csv");
     Road::from_csv(&path).unwrap_or_else(|e| fail(e.to_string()))
 }
 
@@ -40,18 +41,24 @@ fn option(text: &str, key: &str, file: &Path) -> f64 {
 
 fn truck_reference(dir: &Path) {
     let opt_path = dir.join("Truck_ref.opt");
-    let opt = std::fs::read_to_string(&opt_path).unwrap_or_else(|e| fail(format!("{}: {e}", opt_path.display())));
+    let opt = std::fs::read_to_string(&opt_path)
+        .unwrap_or_else(|e| fail(format!("{}: {e}", opt_path.display())));
     let (start, stop, step) = (
         option(&opt, "StartTime", &opt_path),
         option(&opt, "StopTime", &opt_path),
         option(&opt, "StepSize", &opt_path),
     );
     let in_path = dir.join("Truck_in.csv");
-    let text = std::fs::read_to_string(&in_path).unwrap_or_else(|e| fail(format!("{}: {e}", in_path.display())));
+    let text = std::fs::read_to_string(&in_path)
+        .unwrap_or_else(|e| fail(format!("{}: {e}", in_path.display())));
     let mut lines = text.lines().enumerate();
     let header: Vec<String> = lines
         .next()
-        .map(|(_, l)| l.split(',').map(|h| h.trim().trim_matches('"').to_string()).collect())
+        .map(|(_, l)| {
+            l.split(',')
+                .map(|h| h.trim().trim_matches('"').to_string())
+                .collect()
+        })
         .unwrap_or_default();
     if header != ["time", "engine_torque_cmd", "brake_force_cmd"] {
         fail(format!(
@@ -64,10 +71,22 @@ fn truck_reference(dir: &Path) {
         .map(|(i, l)| {
             let v: Vec<f64> = l
                 .split(',')
-                .map(|x| x.trim().parse().unwrap_or_else(|_| fail(format!("{}:{}: not a number: {x}", in_path.display(), i + 1))))
+                .map(|x| {
+                    x.trim().parse().unwrap_or_else(|_| {
+                        fail(format!(
+                            "{}:{}: not a number: {x}",
+                            in_path.display(),
+                            i + 1
+                        ))
+                    })
+                })
                 .collect();
             if v.len() != 3 {
-                fail(format!("{}:{}: expected 3 fields", in_path.display(), i + 1));
+                fail(format!(
+                    "{}:{}: expected 3 fields",
+                    in_path.display(),
+                    i + 1
+                ));
             }
             [v[0], v[1], v[2]]
         })
@@ -75,7 +94,11 @@ fn truck_reference(dir: &Path) {
     // fmpy applies the input at each communication point after events: the last row at or
     // before t; the FMU holds it over the step.
     let input_at = |t: f64| -> Command {
-        let r = rows.iter().rev().find(|r| r[0] <= t + 1e-9).unwrap_or(&rows[0]);
+        let r = rows
+            .iter()
+            .rev()
+            .find(|r| r[0] <= t + 1e-9)
+            .unwrap_or(&rows[0]);
         Command {
             engine_torque_nm: r[1],
             brake_force_n: r[2],
@@ -124,7 +147,15 @@ fn platoon(duration_s: f64, leader: &str, follower: &str) {
     };
     let params = presets::vecto40t();
     let mut lead_ctl = control::make(kind, SetSpeeds::default());
-    let lead = run_leader(&road, params.clone(), lead_ctl.as_mut(), 100.0, 80.0 / 3.6, &clock, |_| {});
+    let lead = run_leader(
+        &road,
+        params.clone(),
+        lead_ctl.as_mut(),
+        100.0,
+        80.0 / 3.6,
+        &clock,
+        |_| {},
+    );
     let mut controller: Box<dyn FollowerController> = match follower {
         "mpc" => Box::new(MpcFollower::new(
             mpc_config(24.0, 12.0, 150.0, 25.0, 0.0),
@@ -146,7 +177,15 @@ fn platoon(duration_s: f64, leader: &str, follower: &str) {
         v0: 80.0 / 3.6,
         control_dt: 1.0,
     };
-    let run = run_follower(&road, &lead, &start, controller.as_mut(), &sensors, 0, &clock);
+    let run = run_follower(
+        &road,
+        &lead,
+        &start,
+        controller.as_mut(),
+        &sensors,
+        0,
+        &clock,
+    );
     let last = run.samples.last().expect("samples");
     println!(
         "{{\"duration_s\": {duration_s}, \"leader_fuel_g\": {:?}, \"follower_fuel_g\": {:?}, \"min_gap_m\": {:?}, \"follower_s_end\": {:?}, \"follower_v_end\": {:?}}}",

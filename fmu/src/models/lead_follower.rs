@@ -13,7 +13,8 @@ use std::time::Instant;
 use leadpredict::control::ControllerKind;
 use leadpredict::follow::{FollowerController, FollowerInput, GapAcc};
 use leadpredict::mpc::{FallbackReason, MpcConfig, MpcFollower, QpStatus};
-use leadpredict::predict::{ConstantSpeed, Estimates, Horizon, Observation, Predictor, Trajectory};
+use leadpredict::predict::auto::AutoPredictor;
+use leadpredict::predict::{Estimates, Horizon, Observation, Predictor, Trajectory};
 use leadpredict::road::Road;
 use leadpredict::sensor::{GpsReading, RadarReading};
 use leadpredict::vehicle::{Command, Truck};
@@ -80,7 +81,7 @@ const VARIABLES: &[Variable] = &[
     real_parameter("mass", vr::MASS, 40_000.0, "kg", 5_000.0, 80_000.0, "Own vehicle mass (replaces the preset's)"),
     real_parameter("cd_a", vr::CD_A, 5.6, "m2", 1.0, 15.0, "Own drag area c_d A (replaces the preset's)"),
     string_parameter("follower", vr::FOLLOWER, "mpc", "Controller: mpc (leader predictor + fuel-saving MPC) or acc (constant-gap ACC; the predictor then only feeds the prediction outputs)"),
-    string_parameter("predictor", vr::PREDICTOR, "auto", "Leader predictor: constant, switched_arx, switched_greybox or auto (the best one this build has)"),
+    string_parameter("predictor", vr::PREDICTOR, "auto", "Leader predictor: auto (classifies the leader's controller and uses the CC or LACC predictor), switched_arx, switched_greybox, arx or constant"),
     real_parameter("desired_gap", vr::DESIRED_GAP, 24.0, "m", 2.0, 300.0, "Desired bumper-to-bumper gap"),
     real_parameter("safe_gap", vr::SAFE_GAP, 12.0, "m", 1.0, 300.0, "Safe gap, below desired_gap: the MPC's minimum gap and the threshold of its emergency law"),
     real_parameter("horizon", vr::HORIZON, 150.0, "s", 10.0, 600.0, "Prediction and MPC horizon"),
@@ -124,21 +125,24 @@ pub static DEFINITION: ModelDefinition = ModelDefinition {
     build,
 };
 
-/// The predictors this build offers, by parameter value.
-pub fn make_predictor(name: &str, _road: &Arc<Road>) -> Result<Box<dyn Predictor>, String> {
+/// The leader predictor named by the `predictor` parameter: `auto` (the controller classifier
+/// running the CC and LACC predictors side by side) or any name of `leadpredict::predict::make`.
+pub fn make_predictor(name: &str, road: &Arc<Road>) -> Result<Box<dyn Predictor>, String> {
     match name {
-        "constant" | "auto" => Ok(Box::new(ConstantSpeed::new())),
-        "switched_arx" | "switched_greybox" => Err(format!(
-            "predictor = {name:?} is not available in this build yet; use constant or auto"
-        )),
-        other => Err(format!(
-            "predictor = {other:?} refused: use constant, switched_arx, switched_greybox or auto"
-        )),
+        "auto" => Ok(Box::new(AutoPredictor::new(road.clone()))),
+        other => leadpredict::predict::make(other, road.clone())
+            .map_err(|e| format!("predictor = {other:?} refused: {e}, auto")),
     }
 }
 
 /// The MPC settings the FMU's parameters stand for (the other settings keep their defaults).
-pub fn mpc_config(desired_gap: f64, safe_gap: f64, horizon_s: f64, v_max: f64, leader_length: f64) -> MpcConfig {
+pub fn mpc_config(
+    desired_gap: f64,
+    safe_gap: f64,
+    horizon_s: f64,
+    v_max: f64,
+    leader_length: f64,
+) -> MpcConfig {
     let defaults = MpcConfig::default();
     MpcConfig {
         desired_gap_m: desired_gap,
@@ -185,9 +189,20 @@ fn build(values: &mut Values, ctx: &BuildContext) -> Result<Box<dyn ModelInstanc
     let predictor = make_predictor(values.string(vr::PREDICTOR), &road)?;
     let follower = match values.string(vr::FOLLOWER) {
         "mpc" => {
-            let config = mpc_config(desired, safe, horizon_s, values.real(vr::V_MAX), leader_length);
+            let config = mpc_config(
+                desired,
+                safe,
+                horizon_s,
+                values.real(vr::V_MAX),
+                leader_length,
+            );
             config.validate()?;
-            Follower::Mpc(Box::new(MpcFollower::new(config, predictor, road.clone(), &params)))
+            Follower::Mpc(Box::new(MpcFollower::new(
+                config,
+                predictor,
+                road.clone(),
+                &params,
+            )))
         }
         "acc" => Follower::Acc {
             acc: GapAcc::new(desired, values.real(vr::V_SET)),
@@ -292,7 +307,9 @@ impl ModelInstance for LeadFollowerModel {
                 cmd.brake_force_n
             ));
         }
-        let torque_cmd = cmd.engine_torque_nm.clamp(-TORQUE_CMD_LIMIT, TORQUE_CMD_LIMIT);
+        let torque_cmd = cmd
+            .engine_torque_nm
+            .clamp(-TORQUE_CMD_LIMIT, TORQUE_CMD_LIMIT);
         let brake_cmd = cmd.brake_force_n.clamp(0.0, BRAKE_CMD_LIMIT);
         let p = &self.shadow.params;
         let applied = torque_cmd.clamp(
@@ -337,7 +354,10 @@ impl ModelInstance for LeadFollowerModel {
         values.set_boolean(vr::PREDICTOR_TRAINED, self.predictor().is_trained());
         values.set_real(vr::V_CC_EST, estimates.v_cc.unwrap_or(0.0));
         values.set_real(vr::V_DHSC_EST, estimates.v_dhsc.unwrap_or(0.0));
-        values.set_integer(vr::BELIEVED_CONTROLLER, controller_code(estimates.controller));
+        values.set_integer(
+            vr::BELIEVED_CONTROLLER,
+            controller_code(estimates.controller),
+        );
         values.set_integer(vr::MPC_STATUS, qp_code(qp));
         values.set_integer(vr::FALLBACK, fallback_code(fallback));
         values.set_real(vr::SOLVE_TIME, solve_s);

@@ -10,7 +10,12 @@ use crate::resources::resource_file;
 use crate::table::{BuildContext, Values};
 
 /// The truck preset named by a string parameter with mass and drag area overrides.
-pub fn truck_params(values: &Values, preset: u32, mass: u32, cd_a: u32) -> Result<TruckParams, String> {
+pub fn truck_params(
+    values: &Values,
+    preset: u32,
+    mass: u32,
+    cd_a: u32,
+) -> Result<TruckParams, String> {
     let name = values.string(preset);
     let mut params = presets::by_name(name).ok_or_else(|| {
         format!(
@@ -28,7 +33,9 @@ pub fn load_road(name: &str, parameter: &str, ctx: &BuildContext) -> Result<Road
     let Some(dir) = &ctx.resources else {
         return Err(format!(
             "{parameter} = {name:?} cannot be loaded: {}",
-            ctx.resources_problem.as_deref().unwrap_or("no resource location")
+            ctx.resources_problem
+                .as_deref()
+                .unwrap_or("no resource location")
         ));
     };
     let path = resource_file(dir, name, parameter)?;

@@ -142,8 +142,14 @@ impl TruckModel {
         values.set_real(vr::FUEL_USED, t.fuel_g);
         values.set_real(vr::ACCEL, last.accel_mps2);
         values.set_real(vr::ENGINE_TORQUE, last.engine_torque_nm);
-        values.set_real(vr::TRACTION_FORCE, t.params.k_e(last.gear) * last.engine_torque_nm);
-        values.set_real(vr::BRAKE_FORCE, last.retarder_force_n + last.service_brake_force_n);
+        values.set_real(
+            vr::TRACTION_FORCE,
+            t.params.k_e(last.gear) * last.engine_torque_nm,
+        );
+        values.set_real(
+            vr::BRAKE_FORCE,
+            last.retarder_force_n + last.service_brake_force_n,
+        );
         values.set_real(vr::ENGINE_SPEED, t.params.engine_rpm_clamped(t.v, t.gear));
     }
 }
