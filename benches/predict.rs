@@ -28,6 +28,7 @@ fn observe_and_predict(c: &mut Criterion) {
             black_box(p.predict(&horizon))
         })
     });
+    c.bench_function("switched_arx predict 150 s only", |b| b.iter(|| black_box(p.predict(&horizon))));
 }
 
 criterion_group!(benches, observe_and_predict);

@@ -13,6 +13,7 @@ pub mod exports;
 pub mod fmi2;
 pub mod instance;
 pub mod models;
+pub mod reference;
 pub mod resources;
 pub mod table;
 pub mod xml;

@@ -41,7 +41,21 @@ impl Predictor for PerfectInformation {
         let tr = &self.truth;
         let n = horizon.points();
         let t: Vec<f64> = (0..n).map(|k| t0 + k as f64 * horizon.dt).collect();
-        let s = t.iter().map(|&x| interp(&tr.t, &tr.s, x)).collect();
+        // Past the end of the recorded run the leader keeps its last speed (not a phantom stop).
+        let (t_end, s_end, v_end) = match (tr.t.last(), tr.s.last(), tr.v.last()) {
+            (Some(&a), Some(&b), Some(&c)) => (a, b, c),
+            _ => return Trajectory::default(),
+        };
+        let s = t
+            .iter()
+            .map(|&x| {
+                if x > t_end {
+                    s_end + v_end * (x - t_end)
+                } else {
+                    interp(&tr.t, &tr.s, x)
+                }
+            })
+            .collect();
         let v = t.iter().map(|&x| interp(&tr.t, &tr.v, x)).collect();
         Trajectory { t, s, v }
     }

@@ -188,6 +188,7 @@ pub struct MpcBrain {
     solve_ms_sum: f64,
     solve_ms_max: f64,
     fallback_steps: u32,
+    trained_s: f64,
 }
 
 impl MpcBrain {
@@ -211,6 +212,7 @@ impl MpcBrain {
             solve_ms_sum: 0.0,
             solve_ms_max: 0.0,
             fallback_steps: 0,
+            trained_s: 0.0,
         })
     }
 
@@ -247,6 +249,9 @@ impl MpcBrain {
                 let cmd = f.command(input, truck, road, dt);
                 if f.status().fallback.is_some() {
                     self.fallback_steps += 1;
+                }
+                if f.predictor().is_trained() {
+                    self.trained_s += dt;
                 }
                 cmd
             }
@@ -297,11 +302,18 @@ pub struct TruckSummary {
     /// Smallest gap outside cut-in recoveries (from a cut-in until the gap is back above the safe
     /// distance) [m].
     pub min_gap_outside_cut_ins_m: Option<f64>,
+    /// Largest closing speed at which the gap crossed below the safe distance outside cut-ins
+    /// [m/s] (what the emergency law has to remove).
+    pub max_closing_below_safe_mps: Option<f64>,
+    /// Time spent closer than the safe distance outside cut-in recoveries [s].
+    pub time_below_safe_s: f64,
     /// MPC: QP solves, their mean and largest wall time [ms], control steps on the safety law.
     pub mpc_solves: usize,
     pub mpc_solve_ms_mean: Option<f64>,
     pub mpc_solve_ms_max: Option<f64>,
     pub mpc_fallback_steps: u32,
+    /// Time the leader predictor had learned enough to be trusted [s].
+    pub predictor_trained_s: Option<f64>,
     /// Steps in which SUMO's safe-speed check drove slower than the model asked.
     pub sumo_speed_overrides: u32,
     /// Steps in which the plugin's safety layer overrode the controller.
@@ -356,6 +368,9 @@ struct Controlled {
     cut_ins: Vec<CutIn>,
     in_cut_in: bool,
     gap_min_outside_cut_ins: f64,
+    closing_below_safe_max: f64,
+    time_below_safe: f64,
+    prev_gap: Option<f64>,
     /// This step's inputs (read from SUMO on the main thread) and outputs.
     step_input: Option<StepInput>,
     report: Option<StepReport>,
@@ -417,7 +432,7 @@ impl Controlled {
     }
 
     fn summary(&mut self, id: &str, end_s: f64, arrived: bool) -> TruckSummary {
-        let (mpc_solves, mpc_solve_ms_mean, mpc_solve_ms_max, mpc_fallback_steps) =
+        let (mpc_solves, mpc_solve_ms_mean, mpc_solve_ms_max, mpc_fallback_steps, trained_s) =
             match &mut self.brain {
                 Brain::Mpc(m) => {
                     m.fold_solve_times();
@@ -428,9 +443,10 @@ impl Controlled {
                         (n > 0).then(|| m.solve_ms_sum / n as f64),
                         (n > 0).then_some(m.solve_ms_max),
                         m.fallback_steps,
+                        Some(m.trained_s),
                     )
                 }
-                _ => (0, None, None, 0),
+                _ => (0, None, None, 0, None),
             };
         let distance = self.truck.s - self.start_s;
         let per_100km = |g: f64| {
@@ -468,10 +484,13 @@ impl Controlled {
             safe_gap_m: self.safe_gap_m,
             cut_ins: self.cut_ins.clone(),
             min_gap_outside_cut_ins_m: finite(self.gap_min_outside_cut_ins),
+            max_closing_below_safe_mps: finite(self.closing_below_safe_max),
+            time_below_safe_s: self.time_below_safe,
             mpc_solves,
             mpc_solve_ms_mean,
             mpc_solve_ms_max,
             mpc_fallback_steps,
+            predictor_trained_s: trained_s,
             sumo_speed_overrides: self.overrides,
             safety_interventions: self.interventions,
         }
@@ -677,6 +696,9 @@ impl Runner {
                         cut_ins: Vec::new(),
                         in_cut_in: false,
                         gap_min_outside_cut_ins: f64::INFINITY,
+                        closing_below_safe_max: f64::NEG_INFINITY,
+                        time_below_safe: 0.0,
+                        prev_gap: None,
                         step_input: None,
                         report: None,
                         gap_min: f64::INFINITY,
@@ -749,8 +771,17 @@ impl Runner {
                     }
                     if !c.in_cut_in {
                         c.gap_min_outside_cut_ins = c.gap_min_outside_cut_ins.min(l.gap_m);
+                        if let (Some(safe), Some((_, rel))) = (c.safe_gap_m, truth) {
+                            if l.gap_m < safe {
+                                c.time_below_safe += dt;
+                                if c.prev_gap.is_some_and(|g| g >= safe) {
+                                    c.closing_below_safe_max = c.closing_below_safe_max.max(-rel);
+                                }
+                            }
+                        }
                     }
                 }
+                c.prev_gap = leader.as_ref().map(|l| l.gap_m);
                 let radar = c.sensors.radar(t, dt, truth);
                 let gps = c.sensors.gps(c.truck.s, c.truck.v);
                 c.step_input = Some(StepInput { t, radar, gps });

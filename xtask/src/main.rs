@@ -1,44 +1,20 @@
 //! Project tasks: `cargo run -p xtask -- <task>`.
 //!
-//! - `fmu`: builds the FMU library in release mode, checks that `modelDescription/*.xml` agree
-//!   with the variable tables, and packs `<target>/fmu/Truck.fmu` and `<target>/fmu/LeadFollower.fmu`
-//!   (`<target>` is `$CARGO_TARGET_DIR` or `target/`).
+//! - `fmu [--portable]`: builds the FMU library in release mode, checks that
+//!   `modelDescription/*.xml` agree with the variable tables, and packs `<target>/fmu/Truck.fmu`
+//!   and `<target>/fmu/LeadFollower.fmu` (`<target>` is `$CARGO_TARGET_DIR` or `target/`).
+//!   `--portable` packs a library linked against glibc 2.17 instead of the build machine's, built
+//!   with `cargo zigbuild` (needs `cargo install cargo-zigbuild` and `pip install ziglang`).
 //! - `model-description`: regenerates `modelDescription/*.xml` from the variable tables.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use anyhow::{bail, Context, Result};
+use xtask::{pack, target_dir, workspace_root, MODELS};
 
-const MODELS: [&str; 2] = ["Truck", "LeadFollower"];
-/// Road profiles bundled in every FMU's resources/ (the first is the default road_file).
-const RESOURCES: [&str; 3] = [
-    "scenarios/roads/vecto301_long_haul_10m.csv",
-    "scenarios/roads/vecto301_regional_delivery_10m.csv",
-    "scenarios/roads/LICENSE_VECTO_EUPL.txt",
-];
-
-fn workspace_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .expect("xtask lives in the workspace")
-        .to_path_buf()
-}
-
-fn target_dir(root: &Path) -> PathBuf {
-    match std::env::var_os("CARGO_TARGET_DIR") {
-        Some(d) => {
-            let d = PathBuf::from(d);
-            if d.is_absolute() {
-                d
-            } else {
-                root.join(d)
-            }
-        }
-        None => root.join("target"),
-    }
-}
+/// The target of `--portable`: x86-64 Linux with the glibc 2.17 symbol versions (CentOS 7 era).
+const PORTABLE_TARGET: &str = "x86_64-unknown-linux-gnu.2.17";
 
 fn run(cmd: &mut Command) -> Result<()> {
     let status = cmd
@@ -60,69 +36,41 @@ fn build_release(root: &Path) -> Result<()> {
         .args(["build", "--release", "-p", "leadpredict-fmu"]))
 }
 
+/// Builds the FMU library with zig as the linker against an old glibc; returns its path.
+fn build_portable(root: &Path, target: &Path) -> Result<PathBuf> {
+    run(cargo().current_dir(root).args([
+        "zigbuild",
+        "--release",
+        "-p",
+        "leadpredict-fmu",
+        "--lib",
+        "--target",
+        PORTABLE_TARGET,
+    ]))
+    .context("the portable build needs `cargo install cargo-zigbuild` and `pip install ziglang`")?;
+    // cargo-zigbuild strips the glibc suffix from the target directory name.
+    let triple = PORTABLE_TARGET
+        .split_once(".2")
+        .map_or(PORTABLE_TARGET, |(t, _)| t);
+    Ok(target
+        .join(triple)
+        .join("release")
+        .join("libleadpredict_fmu.so"))
+}
+
 fn model_description_tool(target: &Path) -> PathBuf {
     target.join("release").join("fmu-model-description")
 }
 
-fn add_file(
-    zip: &mut zip::ZipWriter<std::fs::File>,
-    name: &str,
-    bytes: &[u8],
-    executable: bool,
-) -> Result<()> {
-    let options = zip::write::SimpleFileOptions::default()
-        .compression_method(zip::CompressionMethod::Deflated)
-        .unix_permissions(if executable { 0o755 } else { 0o644 });
-    zip.start_file(name, options)
-        .with_context(|| format!("zip entry {name}"))?;
-    zip.write_all(bytes)?;
-    Ok(())
-}
-
-fn pack(root: &Path, target: &Path, doc_dir: &Path, model: &str) -> Result<PathBuf> {
-    let out_dir = target.join("fmu");
-    std::fs::create_dir_all(&out_dir)?;
-    let out = out_dir.join(format!("{model}.fmu"));
-    let file = std::fs::File::create(&out).with_context(|| format!("create {}", out.display()))?;
-    let mut zip = zip::ZipWriter::new(file);
-    let read = |p: &Path| std::fs::read(p).with_context(|| format!("read {}", p.display()));
-
-    add_file(
-        &mut zip,
-        "modelDescription.xml",
-        &read(&root.join("modelDescription").join(format!("{model}.xml")))?,
-        false,
-    )?;
-    let library = target.join("release").join("libleadpredict_fmu.so");
-    add_file(
-        &mut zip,
-        &format!("binaries/linux64/{model}.so"),
-        &read(&library)?,
-        true,
-    )?;
-    for res in RESOURCES {
-        let path = root.join(res);
-        let name = path
-            .file_name()
-            .expect("file")
-            .to_string_lossy()
-            .into_owned();
-        add_file(&mut zip, &format!("resources/{name}"), &read(&path)?, false)?;
-    }
-    add_file(
-        &mut zip,
-        "documentation/index.html",
-        &read(&doc_dir.join(format!("{model}.html")))?,
-        false,
-    )?;
-    zip.finish()?;
-    Ok(out)
-}
-
-fn fmu() -> Result<()> {
+fn fmu(portable: bool) -> Result<()> {
     let root = workspace_root();
     let target = target_dir(&root);
     build_release(&root)?;
+    let library = if portable {
+        build_portable(&root, &target)?
+    } else {
+        target.join("release").join("libleadpredict_fmu.so")
+    };
     let tool = model_description_tool(&target);
     run(Command::new(&tool)
         .arg("--check")
@@ -131,8 +79,12 @@ fn fmu() -> Result<()> {
     let doc_dir = target.join("fmu").join("documentation");
     run(Command::new(&tool).arg("--doc").arg(&doc_dir))?;
     for model in MODELS {
-        let out = pack(&root, &target, &doc_dir, model)?;
-        println!("packed {}", out.display());
+        let doc_path = doc_dir.join(format!("{model}.html"));
+        let doc =
+            std::fs::read(&doc_path).with_context(|| format!("read {}", doc_path.display()))?;
+        let out = target.join("fmu").join(format!("{model}.fmu"));
+        pack(&root, model, &library, &doc, &out)?;
+        println!("packed {} ({})", out.display(), library.display());
     }
     Ok(())
 }
@@ -154,12 +106,15 @@ fn model_description() -> Result<()> {
 }
 
 fn main() {
-    let task = std::env::args().nth(1).unwrap_or_default();
-    let result = match task.as_str() {
-        "fmu" => fmu(),
-        "model-description" => model_description(),
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let task = args.first().cloned().unwrap_or_default();
+    let flags: Vec<&str> = args.iter().skip(1).map(String::as_str).collect();
+    let result = match (task.as_str(), flags.as_slice()) {
+        ("fmu", []) => fmu(false),
+        ("fmu", ["--portable"]) => fmu(true),
+        ("model-description", []) => model_description(),
         _ => {
-            eprintln!("usage: cargo run -p xtask -- <fmu | model-description>");
+            eprintln!("usage: cargo run -p xtask -- <fmu [--portable] | model-description>");
             std::process::exit(2);
         }
     };

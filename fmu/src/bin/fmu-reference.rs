@@ -11,12 +11,8 @@
 use std::path::Path;
 use std::sync::Arc;
 
-use leadpredict::control::{self, ControllerKind, SetSpeeds};
-use leadpredict::follow::{FollowerController, GapAcc};
-use leadpredict::mpc::MpcFollower;
+use leadpredict::control::ControllerKind;
 use leadpredict::road::Road;
-use leadpredict::sensor::SensorConfig;
-use leadpredict::sim::{run_follower, run_leader, Clock, FollowerStart};
 use leadpredict::vehicle::{presets, Command, Truck};
 
 fn fail(message: String) -> ! {
@@ -133,67 +129,22 @@ fn truck_reference(dir: &Path) {
 }
 
 fn platoon(duration_s: f64, leader: &str, follower: &str) {
-    use leadpredict_fmu::models::lead_follower::{make_predictor, mpc_config};
-    let road = Arc::new(road());
-    let kind = match leader {
+    use leadpredict_fmu::reference::{run_platoon, FollowerKind};
+    let leader = match leader {
         "cc" => ControllerKind::Cc,
         "lacc" => ControllerKind::Lacc,
         other => fail(format!("leader {other:?}: use cc or lacc")),
     };
-    let clock = Clock {
-        dt: 0.1,
-        duration_s,
-        distance_m: f64::INFINITY,
-    };
-    let params = presets::vecto40t();
-    let mut lead_ctl = control::make(kind, SetSpeeds::default());
-    let lead = run_leader(
-        &road,
-        params.clone(),
-        lead_ctl.as_mut(),
-        100.0,
-        80.0 / 3.6,
-        &clock,
-        |_| {},
-    );
-    let mut controller: Box<dyn FollowerController> = match follower {
-        "mpc" => Box::new(MpcFollower::new(
-            mpc_config(24.0, 12.0, 150.0, 25.0, 0.0),
-            make_predictor("auto", &road).unwrap_or_else(|e| fail(e)),
-            road.clone(),
-            &params,
-        )),
-        "acc" => Box::new(GapAcc::new(24.0, 80.0 / 3.6)),
+    let follower = match follower {
+        "mpc" => FollowerKind::Mpc,
+        "acc" => FollowerKind::Acc,
         other => fail(format!("follower {other:?}: use mpc or acc")),
     };
-    let sensors = SensorConfig {
-        radar_speed_std: 0.0,
-        radar_gap_std: 0.0,
-        ..SensorConfig::default()
-    };
-    let start = FollowerStart {
-        params,
-        gap_m: 24.0,
-        v0: 80.0 / 3.6,
-        control_dt: 1.0,
-    };
-    let run = run_follower(
-        &road,
-        &lead,
-        &start,
-        controller.as_mut(),
-        &sensors,
-        0,
-        &clock,
-    );
-    let last = run.samples.last().expect("samples");
+    let r =
+        run_platoon(&Arc::new(road()), duration_s, leader, follower).unwrap_or_else(|e| fail(e));
     println!(
         "{{\"duration_s\": {duration_s}, \"leader_fuel_g\": {:?}, \"follower_fuel_g\": {:?}, \"min_gap_m\": {:?}, \"follower_s_end\": {:?}, \"follower_v_end\": {:?}}}",
-        lead.totals.fuel_kg * 1000.0,
-        run.totals.totals.fuel_kg * 1000.0,
-        run.totals.min_gap_m,
-        last.own.s,
-        last.own.v
+        r.leader_fuel_g, r.follower_fuel_g, r.min_gap_m, r.follower_s_end, r.follower_v_end
     );
 }
 
