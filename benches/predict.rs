@@ -1,5 +1,5 @@
 //! One observe + one 150 s prediction per iteration, on a predictor trained on a CC leader of
-//! the long-haul scenario (target <= 50 us). Refits (every 30 samples) are included in the
+//! the long-haul scenario (target <= 50 us). Refits (every 60 samples once trained) are included in the
 //! mean; the median shows the common case.
 
 use std::path::Path;
@@ -15,7 +15,11 @@ fn observe_and_predict(c: &mut Criterion) {
     let log = default_leader(&road, ControllerKind::Cc, 1);
     let mut p = SwitchedArx::new(road.clone());
     for i in 0..1200 {
-        p.observe(&Observation { t: log.t[i], s: log.s[i], v: log.v[i] });
+        p.observe(&Observation {
+            t: log.t[i],
+            s: log.s[i],
+            v: log.v[i],
+        });
     }
     assert!(p.is_trained());
     let horizon = Horizon::default();
@@ -23,12 +27,18 @@ fn observe_and_predict(c: &mut Criterion) {
     c.bench_function("switched_arx observe + predict 150 s", |b| {
         b.iter(|| {
             let i = 1200 + k % (log.len() - 1200);
-            p.observe(&Observation { t: 1200.0 + k as f64, s: log.s[i], v: log.v[i] });
+            p.observe(&Observation {
+                t: 1200.0 + k as f64,
+                s: log.s[i],
+                v: log.v[i],
+            });
             k += 1;
             black_box(p.predict(&horizon))
         })
     });
-    c.bench_function("switched_arx predict 150 s only", |b| b.iter(|| black_box(p.predict(&horizon))));
+    c.bench_function("switched_arx predict 150 s only", |b| {
+        b.iter(|| black_box(p.predict(&horizon)))
+    });
 }
 
 criterion_group!(benches, observe_and_predict);

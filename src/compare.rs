@@ -122,7 +122,10 @@ pub struct CompareReport {
 
 impl CompareReport {
     pub fn mode(&self, m: Mode) -> &ModeResult {
-        self.modes.iter().find(|r| r.mode == m).expect("all modes run")
+        self.modes
+            .iter()
+            .find(|r| r.mode == m)
+            .expect("all modes run")
     }
 
     pub fn print(&self) {
@@ -137,8 +140,18 @@ impl CompareReport {
         );
         println!(
             "{:<10} {:<16} {:>9} {:>8} {:>11} {:>10} {:>8} {:>8} {:>5} {:>9} {:>9} {:>8}",
-            "mode", "predictor", "fuel kg", "L/100km", "engine MJ", "brake MJ", "min gap", "mean gap",
-            "coll", "pred RMSE", "solve ms", "saving"
+            "mode",
+            "predictor",
+            "fuel kg",
+            "L/100km",
+            "engine MJ",
+            "brake MJ",
+            "min gap",
+            "mean gap",
+            "coll",
+            "pred RMSE",
+            "solve ms",
+            "saving"
         );
         for r in &self.modes {
             println!(
@@ -173,7 +186,12 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
 }
 
 /// The follower of one mode.
-pub fn follower_for(sc: &Scenario, mode: Mode, leader: &LeaderRun, road: &Arc<Road>) -> anyhow::Result<MpcFollower> {
+pub fn follower_for(
+    sc: &Scenario,
+    mode: Mode,
+    leader: &LeaderRun,
+    road: &Arc<Road>,
+) -> anyhow::Result<MpcFollower> {
     let predictor: Box<dyn Predictor> = match mode {
         Mode::Constant => Box::new(ConstantSpeed::new()),
         Mode::Predictor => scenario_predictor(sc, road)?,
@@ -183,7 +201,12 @@ pub fn follower_for(sc: &Scenario, mode: Mode, leader: &LeaderRun, road: &Arc<Ro
 }
 
 /// Runs one mode and summarises it.
-pub fn run_mode(sc: &Scenario, leader: &LeaderRun, road: &Arc<Road>, mode: Mode) -> anyhow::Result<(ModeResult, FollowerRun)> {
+pub fn run_mode(
+    sc: &Scenario,
+    leader: &LeaderRun,
+    road: &Arc<Road>,
+    mode: Mode,
+) -> anyhow::Result<(ModeResult, FollowerRun)> {
     let follower = follower_for(sc, mode, leader, road)?;
     let predictor = match mode {
         Mode::Predictor => sc.raw.follower.predictor.clone(),
@@ -221,7 +244,10 @@ pub fn run_mode(sc: &Scenario, leader: &LeaderRun, road: &Arc<Road>, mode: Mode)
 }
 
 /// Runs the three modes (in parallel) against one leader run.
-pub fn compare(sc: &Scenario, leader: &LeaderRun) -> anyhow::Result<(CompareReport, Vec<FollowerRun>)> {
+pub fn compare(
+    sc: &Scenario,
+    leader: &LeaderRun,
+) -> anyhow::Result<(CompareReport, Vec<FollowerRun>)> {
     let road = Arc::new(sc.road.clone());
     let results: Vec<(ModeResult, FollowerRun)> = Mode::ALL
         .par_iter()
@@ -276,12 +302,20 @@ fn write_plots(
     let mut gaps = Vec::new();
     let mut torque = Vec::new();
     let mut brake = Vec::new();
-    let names: Vec<String> = report.modes.iter().map(|r| format!("follower ({})", r.mode.as_str())).collect();
+    let names: Vec<String> = report
+        .modes
+        .iter()
+        .map(|r| format!("follower ({})", r.mode.as_str()))
+        .collect();
     for (run, name) in runs.iter().zip(&names) {
         let t: Vec<f64> = run.samples.iter().map(|s| s.own.t).collect();
         let v: Vec<f64> = run.samples.iter().map(|s| s.own.v).collect();
         let g: Vec<f64> = run.samples.iter().map(|s| s.gap_m).collect();
-        let f: Vec<f64> = run.samples.iter().map(|s| s.own.traction_force_n / 1000.0).collect();
+        let f: Vec<f64> = run
+            .samples
+            .iter()
+            .map(|s| s.own.traction_force_n / 1000.0)
+            .collect();
         let b: Vec<f64> = run
             .samples
             .iter()
@@ -292,16 +326,29 @@ fn write_plots(
         torque.push(Series::new(name, &t, &f));
         brake.push(Series::new(name, &t, &b));
     }
-    let title = format!("{} ({} leader)", sc.name, leader.controller.as_str().to_uppercase());
+    let title = format!(
+        "{} ({} leader)",
+        sc.name,
+        leader.controller.as_str().to_uppercase()
+    );
     let angle: Vec<f64> = leader.samples.iter().map(|s| s.grade.atan()).collect();
     line_panels(
         &out.join("compare_speed_gap.svg"),
         &title,
         "time [s]",
         &[
-            Panel { y_label: "speed [m/s]", series: speed },
-            Panel { y_label: "gap [m]", series: gaps },
-            Panel { y_label: "road angle [rad]", series: vec![Series::new("alpha", &lt, &angle)] },
+            Panel {
+                y_label: "speed [m/s]",
+                series: speed,
+            },
+            Panel {
+                y_label: "gap [m]",
+                series: gaps,
+            },
+            Panel {
+                y_label: "road angle [rad]",
+                series: vec![Series::new("alpha", &lt, &angle)],
+            },
         ],
     )?;
     line_panels(
@@ -309,8 +356,14 @@ fn write_plots(
         &title,
         "time [s]",
         &[
-            Panel { y_label: "traction force [kN]", series: torque },
-            Panel { y_label: "brake force [kN]", series: brake },
+            Panel {
+                y_label: "traction force [kN]",
+                series: torque,
+            },
+            Panel {
+                y_label: "brake force [kN]",
+                series: brake,
+            },
         ],
     )?;
     Ok(())

@@ -91,7 +91,11 @@ impl LeaderLog {
                 continue;
             };
             if fields.len() != c.n {
-                bail!("{f}:{line}: expected {} fields, found {}", c.n, fields.len());
+                bail!(
+                    "{f}:{line}: expected {} fields, found {}",
+                    c.n,
+                    fields.len()
+                );
             }
             let num = |i: usize, name: &str| -> anyhow::Result<f64> {
                 let x: f64 = fields[i]
@@ -151,7 +155,10 @@ impl LeaderLog {
         file: &Path,
         line_of: impl Fn(usize) -> usize,
     ) -> anyhow::Result<()> {
-        let (a, b) = (road.start() - POSITION_SLACK_M, road.end() + POSITION_SLACK_M);
+        let (a, b) = (
+            road.start() - POSITION_SLACK_M,
+            road.end() + POSITION_SLACK_M,
+        );
         if let Some(i) = self.s.iter().position(|&s| s < a || s > b) {
             bail!(
                 "{}:{}: position_m = {} is outside the road `{}` [{}, {}] m",
@@ -335,7 +342,12 @@ impl std::fmt::Display for EvaluationReport {
             if tm.trained_at_split { "" } else { "  [NOT TRAINED at the split: constant-speed fallback]" }
         )?;
         if let (Some(a), Some(b)) = (tm.v_cc, tm.v_dhsc) {
-            writeln!(f, "  estimates at split: v_CC {:.2} km/h, v_DHSC {:.2} km/h", a * 3.6, b * 3.6)?;
+            writeln!(
+                f,
+                "  estimates at split: v_CC {:.2} km/h, v_DHSC {:.2} km/h",
+                a * 3.6,
+                b * 3.6
+            )?;
         }
         writeln!(
             f,
@@ -346,7 +358,11 @@ impl std::fmt::Display for EvaluationReport {
         )?;
         writeln!(f, "  step [s]   RMSE [m/s]   constant [m/s]")?;
         for s in &hm.steps {
-            writeln!(f, "  {:>8.0}   {:>10.3}   {:>14.3}", s.step_s, s.rmse, s.constant_rmse)?;
+            writeln!(
+                f,
+                "  {:>8.0}   {:>10.3}   {:>14.3}",
+                s.step_s, s.rmse, s.constant_rmse
+            )?;
         }
         writeln!(
             f,
@@ -387,7 +403,10 @@ pub fn evaluate_log(
 ) -> anyhow::Result<EvaluationReport> {
     let n_train = log.t.partition_point(|&t| t < train_until);
     if n_train == 0 {
-        bail!("no log sample before --train-until {train_until} s (log starts at {} s)", log.t[0]);
+        bail!(
+            "no log sample before --train-until {train_until} s (log starts at {} s)",
+            log.t[0]
+        );
     }
     if n_train >= log.len() {
         bail!(
@@ -395,7 +414,7 @@ pub fn evaluate_log(
             log.t[log.len() - 1]
         );
     }
-    if !(horizon_s > 0.0) {
+    if horizon_s.is_nan() || horizon_s <= 0.0 {
         bail!("horizon must be positive, got {horizon_s} s");
     }
     let obs = |i: usize| Observation {
@@ -418,7 +437,10 @@ pub fn evaluate_log(
         dt: 1.0,
     });
     if long.is_empty() {
-        bail!("predictor {} returned an empty trajectory", predictor.name());
+        bail!(
+            "predictor {} returned an empty trajectory",
+            predictor.name()
+        );
     }
     let at_positions: Vec<f64> = (n_train..log.len())
         .map(|i| interp(&long.s, &long.v, log.s[i]))
@@ -458,7 +480,11 @@ pub fn evaluate_log(
         let o = obs(i);
         predictor.observe(&o);
         if let Some(truth) = &log.controller {
-            let dt = if i + 1 < log.len() { log.t[i + 1] - log.t[i] } else { 0.0 };
+            let dt = if i + 1 < log.len() {
+                log.t[i + 1] - log.t[i]
+            } else {
+                0.0
+            };
             class_time += dt;
             let named = predictor.estimates().controller;
             named_any |= named.is_some();
@@ -516,12 +542,17 @@ pub fn evaluate_log(
         .collect();
     let n_all: usize = count.iter().sum();
     let mean_ref = sum_ref / n_all.max(1) as f64;
-    let spread = (sum_ref2 / n_all.max(1) as f64 - mean_ref * mean_ref).max(0.0).sqrt();
+    let spread = (sum_ref2 / n_all.max(1) as f64 - mean_ref * mean_ref)
+        .max(0.0)
+        .sqrt();
     let all = range_rmse(&sq, 1, points - 1);
     let all_const = range_rmse(&sq_const, 1, points - 1);
     let k60 = (60.0 / horizon.dt).round() as usize;
     let (r60, c60) = if k60 < points {
-        (range_rmse(&sq, k60, points - 1), range_rmse(&sq_const, k60, points - 1))
+        (
+            range_rmse(&sq, k60, points - 1),
+            range_rmse(&sq_const, k60, points - 1),
+        )
     } else {
         (f64::NAN, f64::NAN)
     };
@@ -564,7 +595,12 @@ pub fn evaluate_log(
 }
 
 /// Draws reference vs thesis-mode prediction (like Figures 5.7 / 5.18) with the elevation below.
-pub fn plot(report: &EvaluationReport, log: &LeaderLog, road: &Road, path: &Path) -> anyhow::Result<()> {
+pub fn plot(
+    report: &EvaluationReport,
+    log: &LeaderLog,
+    road: &Road,
+    path: &Path,
+) -> anyhow::Result<()> {
     use crate::report::plot::{line_panels, Panel, Series};
     let Some((t, r, p)) = &report.series else {
         bail!("report has no series to plot");
@@ -582,7 +618,10 @@ pub fn plot(report: &EvaluationReport, log: &LeaderLog, road: &Road, path: &Path
         &[
             Panel {
                 y_label: "speed [m/s]",
-                series: vec![Series::new("reference", t, r), Series::new("prediction", t, p)],
+                series: vec![
+                    Series::new("reference", t, r),
+                    Series::new("prediction", t, p),
+                ],
             },
             Panel {
                 y_label: "elevation [m]",

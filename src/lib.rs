@@ -1,8 +1,11 @@
 //! leadpredict: predict the speed of the truck ahead from radar, GPS and a road-slope map, and follow
 //! it with a fuel-saving model predictive controller.
 
+pub mod compare;
 pub mod control;
+pub mod evaluate;
 pub mod follow;
+pub mod mpc;
 pub mod predict;
 pub mod report;
 pub mod road;
@@ -10,10 +13,7 @@ pub mod scenario;
 pub mod sensor;
 pub mod sim;
 pub mod simulate;
+pub mod study;
+pub mod sweep;
 pub mod sysid;
 pub mod vehicle;
-pub mod mpc;
-pub mod evaluate;
-pub mod study;
-pub mod compare;
-pub mod sweep;

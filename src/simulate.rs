@@ -12,9 +12,9 @@ use crate::control::{self, ControllerKind};
 use crate::follow::{FollowerController, GapAcc};
 use crate::mpc::{MpcConfig, MpcFollower};
 use crate::predict::{self, Predictor};
-use crate::road::Road;
 use crate::report::plot::{line_panels, Panel, Series};
 use crate::report::{ensure_dir, write_json};
+use crate::road::Road;
 use crate::scenario::{FollowerKind, Scenario};
 use crate::sim::{
     leader_log_rows, run_follower, run_leader, FollowerRun, FollowerStart, FollowerTotals,
@@ -224,8 +224,17 @@ pub fn scenario_predictor(sc: &Scenario, road: &Arc<Road>) -> anyhow::Result<Box
 }
 
 /// An MPC follower for the scenario's follower truck fed by `predictor`.
-pub fn mpc_follower(sc: &Scenario, predictor: Box<dyn Predictor>, road: &Arc<Road>) -> anyhow::Result<MpcFollower> {
-    Ok(MpcFollower::new(mpc_config(sc)?, predictor, road.clone(), &sc.follower_params))
+pub fn mpc_follower(
+    sc: &Scenario,
+    predictor: Box<dyn Predictor>,
+    road: &Arc<Road>,
+) -> anyhow::Result<MpcFollower> {
+    Ok(MpcFollower::new(
+        mpc_config(sc)?,
+        predictor,
+        road.clone(),
+        &sc.follower_params,
+    ))
 }
 
 /// Builds the scenario's follower controller.

@@ -13,12 +13,12 @@ use serde::Serialize;
 
 use crate::control::{self, ControllerKind, CruiseControl, SetSpeeds, TargetController};
 use crate::evaluate::{evaluate_log, EvaluationReport, LeaderLog};
-use crate::predict::{self, ArxPredictor, Predictor, SwitchedArx};
 use crate::predict::switched_arx::SwitchedArxConfig;
+use crate::predict::{self, ArxPredictor, Predictor, SwitchedArx};
 use crate::road::Road;
 use crate::sim::{run_leader, Clock};
 use crate::sysid::least_squares::{condition_number, least_squares};
-use crate::vehicle::{presets, TruckParams, Truck};
+use crate::vehicle::{presets, Truck, TruckParams};
 
 /// How a leader log is produced from a simulated leader.
 #[derive(Debug, Clone, PartialEq)]
@@ -62,7 +62,15 @@ pub fn simulate_leader_log(
         duration_s: opts.max_duration_s,
         distance_m: road.length() - 20.0,
     };
-    let run = run_leader(road, params, controller, road.start(), speeds.v_cc, &clock, |_| {});
+    let run = run_leader(
+        road,
+        params,
+        controller,
+        road.start(),
+        speeds.v_cc,
+        &clock,
+        |_| {},
+    );
     let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
     let noise = |std: f64, rng: &mut ChaCha8Rng| {
         if std > 0.0 {
@@ -79,7 +87,8 @@ pub fn simulate_leader_log(
     let every = (opts.log_every_s / opts.dt).round().max(1.0) as usize;
     for x in run.samples.iter().step_by(every) {
         log.t.push(x.t);
-        log.s.push((x.s + noise(opts.position_noise_std, &mut rng)).clamp(road.start(), road.end()));
+        log.s
+            .push((x.s + noise(opts.position_noise_std, &mut rng)).clamp(road.start(), road.end()));
         log.v.push(x.v + noise(opts.speed_noise_std, &mut rng));
         log.true_v.as_mut().unwrap().push(x.v);
         log.controller.as_mut().unwrap().push(run.controller);
@@ -156,7 +165,10 @@ pub struct GreyboxStudy {
 
 impl std::fmt::Display for GreyboxStudy {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        writeln!(f, "Grey-box least squares (section 3.4): relative errors of the estimated coefficients")?;
+        writeln!(
+            f,
+            "Grey-box least squares (section 3.4): relative errors of the estimated coefficients"
+        )?;
         writeln!(
             f,
             "{:<38} {:>10} {:>10} {:>10} {:>10} {:>10}",
@@ -218,7 +230,11 @@ fn greybox_data(road: &Road, closed_loop: bool, args: &GreyboxArgs, noise: f64) 
         } else {
             2500.0
         };
-        let noisy = if noise > 0.0 { v + normal.sample(&mut rng) } else { v };
+        let noisy = if noise > 0.0 {
+            v + normal.sample(&mut rng)
+        } else {
+            v
+        };
         data.v.push(noisy);
         data.s.push(s);
         data.torque.push(te);
@@ -294,10 +310,34 @@ practical, which motivates the black-box and switched models of chapters 4 and 5
 pub fn greybox(args: &GreyboxArgs) -> anyhow::Result<GreyboxStudy> {
     let road = Road::from_csv(&args.road)?;
     let cases = vec![
-        greybox_case(&road, "constant torque, open loop, noise free", false, 0.0, args)?,
-        greybox_case(&road, "constant torque, open loop, noisy", false, args.noise, args)?,
-        greybox_case(&road, "cruise control, closed loop, noise free", true, 0.0, args)?,
-        greybox_case(&road, "cruise control, closed loop, noisy", true, args.noise, args)?,
+        greybox_case(
+            &road,
+            "constant torque, open loop, noise free",
+            false,
+            0.0,
+            args,
+        )?,
+        greybox_case(
+            &road,
+            "constant torque, open loop, noisy",
+            false,
+            args.noise,
+            args,
+        )?,
+        greybox_case(
+            &road,
+            "cruise control, closed loop, noise free",
+            true,
+            0.0,
+            args,
+        )?,
+        greybox_case(
+            &road,
+            "cruise control, closed loop, noisy",
+            true,
+            args.noise,
+            args,
+        )?,
     ];
     Ok(GreyboxStudy {
         cases,
@@ -358,8 +398,7 @@ impl std::fmt::Display for BlackboxStudy {
                 r.thesis_nrmse,
                 r.horizon_rmse_60_150,
                 r.constant_rmse_60_150
-            )
-        ?;
+            )?;
         }
         Ok(())
     }
@@ -371,9 +410,15 @@ pub fn blackbox_predictors(road: &Arc<Road>) -> Vec<(String, Box<dyn Predictor>)
         ("arx".into(), Box::new(ArxPredictor::new(road.clone()))),
         (
             "switched_arx (thesis 5.2)".into(),
-            Box::new(SwitchedArx::with_config(road.clone(), SwitchedArxConfig::thesis())),
+            Box::new(SwitchedArx::with_config(
+                road.clone(),
+                SwitchedArxConfig::thesis(),
+            )),
         ),
-        ("switched_arx".into(), Box::new(SwitchedArx::new(road.clone()))),
+        (
+            "switched_arx".into(),
+            Box::new(SwitchedArx::new(road.clone())),
+        ),
     ];
     for name in ["switched_greybox", "auto"] {
         if let Ok(p) = predict::make(name, road.clone()) {
@@ -383,7 +428,11 @@ pub fn blackbox_predictors(road: &Arc<Road>) -> Vec<(String, Box<dyn Predictor>)
     out
 }
 
-pub fn score(log: &LeaderLog, p: &mut dyn Predictor, train_until: f64) -> anyhow::Result<EvaluationReport> {
+pub fn score(
+    log: &LeaderLog,
+    p: &mut dyn Predictor,
+    train_until: f64,
+) -> anyhow::Result<EvaluationReport> {
     evaluate_log(log, p, train_until, 150.0)
 }
 

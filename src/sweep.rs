@@ -11,8 +11,8 @@ use serde::Serialize;
 
 use crate::compare::{compare, Mode};
 use crate::control::ControllerKind;
-use crate::report::plot::{line_panels, Panel, Series};
 use crate::report::ensure_dir;
+use crate::report::plot::{line_panels, Panel, Series};
 use crate::scenario::Scenario;
 use crate::simulate::leader_run;
 
@@ -77,7 +77,11 @@ fn cell(base: &Scenario, gap: f64, mass_t: f64) -> anyhow::Result<SweepRow> {
         brake_constant_mj: m(Mode::Constant).brake_energy_j / 1e6,
         brake_predictor_mj: m(Mode::Predictor).brake_energy_j / 1e6,
         brake_perfect_mj: m(Mode::Perfect).brake_energy_j / 1e6,
-        min_gap_m: report.modes.iter().map(|r| r.min_gap_m).fold(f64::INFINITY, f64::min),
+        min_gap_m: report
+            .modes
+            .iter()
+            .map(|r| r.min_gap_m)
+            .fold(f64::INFINITY, f64::min),
         collisions: report.modes.iter().map(|r| r.collisions).sum(),
     })
 }
@@ -120,7 +124,8 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<Vec<SweepRow>> {
     bar.finish_and_clear();
     ensure_dir(&args.out)?;
     let csv_path = args.out.join("sweep.csv");
-    let mut w = csv::Writer::from_path(&csv_path).with_context(|| format!("writing {}", csv_path.display()))?;
+    let mut w = csv::Writer::from_path(&csv_path)
+        .with_context(|| format!("writing {}", csv_path.display()))?;
     for r in &rows {
         w.serialize(r)?;
     }
@@ -131,17 +136,27 @@ pub fn run(args: &SweepArgs) -> anyhow::Result<Vec<SweepRow>> {
 
 fn plot(path: &Path, rows: &[SweepRow]) -> anyhow::Result<()> {
     let mut panels = Vec::new();
-    let names: Vec<(ControllerKind, f64, String, String)> = [ControllerKind::Cc, ControllerKind::Lacc]
-        .iter()
-        .flat_map(|&k| {
-            let mut masses: Vec<f64> = rows.iter().filter(|r| r.leader == k).map(|r| r.follower_mass_t).collect();
-            masses.sort_by(f64::total_cmp);
-            masses.dedup();
-            masses
-                .into_iter()
-                .map(move |m| (k, m, format!("predictor {m:.0} t"), format!("perfect {m:.0} t")))
-        })
-        .collect();
+    let names: Vec<(ControllerKind, f64, String, String)> =
+        [ControllerKind::Cc, ControllerKind::Lacc]
+            .iter()
+            .flat_map(|&k| {
+                let mut masses: Vec<f64> = rows
+                    .iter()
+                    .filter(|r| r.leader == k)
+                    .map(|r| r.follower_mass_t)
+                    .collect();
+                masses.sort_by(f64::total_cmp);
+                masses.dedup();
+                masses.into_iter().map(move |m| {
+                    (
+                        k,
+                        m,
+                        format!("predictor {m:.0} t"),
+                        format!("perfect {m:.0} t"),
+                    )
+                })
+            })
+            .collect();
     for kind in [ControllerKind::Cc, ControllerKind::Lacc] {
         let mut series = Vec::new();
         for (k, m, pname, fname) in names.iter().filter(|n| n.0 == kind) {
@@ -160,14 +175,27 @@ fn plot(path: &Path, rows: &[SweepRow]) -> anyhow::Result<()> {
     }
     let labels: Vec<String> = panels
         .iter()
-        .map(|(k, _)| format!("{} leader: fuel saving vs constant [%]", k.as_str().to_uppercase()))
+        .map(|(k, _)| {
+            format!(
+                "{} leader: fuel saving vs constant [%]",
+                k.as_str().to_uppercase()
+            )
+        })
         .collect();
     let panels: Vec<Panel> = panels
         .into_iter()
         .zip(&labels)
-        .map(|((_, series), label)| Panel { y_label: label, series })
+        .map(|((_, series), label)| Panel {
+            y_label: label,
+            series,
+        })
         .collect();
-    line_panels(path, "Fuel savings by desired gap and follower mass (40 t leader)", "desired gap [m]", &panels)
+    line_panels(
+        path,
+        "Fuel savings by desired gap and follower mass (40 t leader)",
+        "desired gap [m]",
+        &panels,
+    )
 }
 
 pub fn print(rows: &[SweepRow]) {

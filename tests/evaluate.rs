@@ -9,7 +9,9 @@ use leadpredict::study::{simulate_leader_log, LeaderLogOptions};
 use leadpredict::vehicle::presets;
 
 fn parse_err(text: &str) -> String {
-    LeaderLog::parse(text, Path::new("LOG.csv")).unwrap_err().to_string()
+    LeaderLog::parse(text, Path::new("LOG.csv"))
+        .unwrap_err()
+        .to_string()
 }
 
 #[test]
@@ -55,7 +57,13 @@ fn run_writes_report_and_plot_and_rejects_positions_off_the_road() {
     let road = leadpredict::road::Road::from_csv(&road_path).unwrap();
     let speeds = SetSpeeds::default();
     let mut cc = CruiseControl::new(speeds);
-    let log = simulate_leader_log(&road, presets::vecto40t(), &mut cc, speeds, &LeaderLogOptions::default());
+    let log = simulate_leader_log(
+        &road,
+        presets::vecto40t(),
+        &mut cc,
+        speeds,
+        &LeaderLogOptions::default(),
+    );
     let log_path = dir.path().join("leader_log.csv");
     log.write_csv(&log_path).unwrap();
     let out = dir.path().join("out");
@@ -70,22 +78,33 @@ fn run_writes_report_and_plot_and_rejects_positions_off_the_road() {
     let report = run(&args).unwrap();
     println!("{report}");
     let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("evaluation.json")).unwrap()).unwrap();
+        serde_json::from_str(&std::fs::read_to_string(out.join("evaluation.json")).unwrap())
+            .unwrap();
     assert_eq!(json["predictor"], "switched_arx");
     assert!(json["thesis_mode"]["nrmse"].is_number());
     assert_eq!(json["horizon_mode"]["steps"].as_array().unwrap().len(), 6);
-    assert!(json["classifier"].is_null(), "switched_arx names no controller");
+    assert!(
+        json["classifier"].is_null(),
+        "switched_arx names no controller"
+    );
     let svg = std::fs::read_to_string(out.join("evaluation.svg")).unwrap();
     assert!(svg.contains("<svg"));
     // Regular hills: the predictor must beat constant speed far ahead.
     assert!(report.horizon_mode.rmse_60_150 < report.horizon_mode.constant_rmse_60_150);
 
-    let unknown = run(&EvaluateArgs { predictor: "nope".into(), ..args.clone() }).unwrap_err();
+    let unknown = run(&EvaluateArgs {
+        predictor: "nope".into(),
+        ..args.clone()
+    })
+    .unwrap_err();
     assert!(unknown.to_string().contains("switched_arx"), "{unknown}");
 
     let mut bad = log.clone();
     bad.s[10] = road.end() + 1000.0;
     bad.write_csv(&log_path).unwrap();
     let e = run(&args).unwrap_err().to_string();
-    assert!(e.contains("leader_log.csv:12") && e.contains("outside the road"), "{e}");
+    assert!(
+        e.contains("leader_log.csv:12") && e.contains("outside the road"),
+        "{e}"
+    );
 }

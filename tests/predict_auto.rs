@@ -25,7 +25,7 @@ fn leader_samples(road: &Road, kind: ControllerKind, seed: u64) -> Vec<Observati
     let mut out = Vec::new();
     let mut k: u64 = 0;
     while truck.s < road.end() - 50.0 {
-        if k % 10 == 0 {
+        if k.is_multiple_of(10) {
             let t = k as f64 * dt;
             let r = sensors.radar(t, 1.0, Some((50.0, truck.v)));
             out.push(Observation {

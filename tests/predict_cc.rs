@@ -6,8 +6,10 @@ use std::sync::Arc;
 
 use leadpredict::control::ControllerKind;
 use leadpredict::evaluate::{evaluate_log, LeaderLog};
-use leadpredict::predict::{self, ArxPredictor, ConstantSpeed, Horizon, Observation, Predictor, SwitchedArx};
 use leadpredict::predict::switched_arx::SwitchedArxConfig;
+use leadpredict::predict::{
+    self, ArxPredictor, ConstantSpeed, Horizon, Observation, Predictor, SwitchedArx,
+};
 use leadpredict::road::Road;
 use leadpredict::study::{default_leader, long_haul_road};
 
@@ -30,11 +32,24 @@ fn switched_arx_meets_the_thesis_figures_on_the_cc_leader() {
     println!("{s}\n{a}");
     assert!(s.thesis_mode.trained_at_split);
     // Thesis section 5.2.4: NRMSE 73 % with DHSC modelling.
-    assert!(s.thesis_mode.nrmse >= 0.73, "switched_arx NRMSE {}", s.thesis_mode.nrmse);
-    assert!(s.thesis_mode.nrmse > a.thesis_mode.nrmse, "arx NRMSE {}", a.thesis_mode.nrmse);
+    assert!(
+        s.thesis_mode.nrmse >= 0.73,
+        "switched_arx NRMSE {}",
+        s.thesis_mode.nrmse
+    );
+    assert!(
+        s.thesis_mode.nrmse > a.thesis_mode.nrmse,
+        "arx NRMSE {}",
+        a.thesis_mode.nrmse
+    );
     // Horizon mode: at least 30 % below constant speed over 60-150 s.
     let h = &s.horizon_mode;
-    assert!(h.rmse_60_150 <= 0.7 * h.constant_rmse_60_150, "{} vs {}", h.rmse_60_150, h.constant_rmse_60_150);
+    assert!(
+        h.rmse_60_150 <= 0.7 * h.constant_rmse_60_150,
+        "{} vs {}",
+        h.rmse_60_150,
+        h.constant_rmse_60_150
+    );
 }
 
 #[test]
@@ -42,8 +57,18 @@ fn thesis_variant_and_set_speed_estimates() {
     let road = road();
     let log = cc_log(&road);
     let mut sw = SwitchedArx::new(road.clone());
-    for i in log.t.iter().take_while(|&&t| t < 1200.0).enumerate().map(|(i, _)| i) {
-        sw.observe(&Observation { t: log.t[i], s: log.s[i], v: log.v[i] });
+    for i in log
+        .t
+        .iter()
+        .take_while(|&&t| t < 1200.0)
+        .enumerate()
+        .map(|(i, _)| i)
+    {
+        sw.observe(&Observation {
+            t: log.t[i],
+            s: log.s[i],
+            v: log.v[i],
+        });
     }
     let m = sw.model().expect("trained in 1200 s");
     // Hundreds of level samples with 0.125 m/s noise: the set speed to a few cm/s; the DHSC
@@ -53,7 +78,10 @@ fn thesis_variant_and_set_speed_estimates() {
     // Thresholds outside the conservative level interval of (5.4)-(5.5) and below the
     // steepest grades a loaded truck holds speed on (about 4 %).
     let (ad, au) = (m.alpha_d.unwrap(), m.alpha_u.unwrap());
-    assert!((-0.04..=-0.0106).contains(&ad) && (0.0047..0.04).contains(&au), "{m:?}");
+    assert!(
+        (-0.04..=-0.0106).contains(&ad) && (0.0047..0.04).contains(&au),
+        "{m:?}"
+    );
     // The thesis method runs and beats constant speed on the long horizon.
     let mut th = SwitchedArx::with_config(road.clone(), SwitchedArxConfig::thesis());
     let r = evaluate_log(&log, &mut th, 1200.0, 150.0).unwrap();
@@ -68,13 +96,25 @@ fn falls_back_to_constant_speed_until_trained_and_integrates_along_the_road() {
     let mut sw = SwitchedArx::new(road.clone());
     let h = Horizon::default();
     for i in 0..30 {
-        sw.observe(&Observation { t: log.t[i], s: log.s[i], v: log.v[i] });
+        sw.observe(&Observation {
+            t: log.t[i],
+            s: log.s[i],
+            v: log.v[i],
+        });
     }
     assert!(!sw.is_trained());
-    let last = Observation { t: log.t[29], s: log.s[29], v: log.v[29] };
+    let last = Observation {
+        t: log.t[29],
+        s: log.s[29],
+        v: log.v[29],
+    };
     assert_eq!(sw.predict(&h), ConstantSpeed::from_observation(&last, &h));
     for i in 30..2000 {
-        sw.observe(&Observation { t: log.t[i], s: log.s[i], v: log.v[i] });
+        sw.observe(&Observation {
+            t: log.t[i],
+            s: log.s[i],
+            v: log.v[i],
+        });
     }
     assert!(sw.is_trained());
     let p = sw.predict(&h);
@@ -86,7 +126,10 @@ fn falls_back_to_constant_speed_until_trained_and_integrates_along_the_road() {
         assert!((p.s[k] - p.s[k - 1] - ds).abs() < 1e-9);
     }
     // A horizon on a finer grid gives the same trajectory where the grids meet.
-    let fine = sw.predict(&Horizon { length_s: 150.0, dt: 0.5 });
+    let fine = sw.predict(&Horizon {
+        length_s: 150.0,
+        dt: 0.5,
+    });
     assert!((fine.speed_at(p.t[100]) - p.v[100]).abs() < 1e-9);
 }
 
@@ -94,7 +137,10 @@ fn falls_back_to_constant_speed_until_trained_and_integrates_along_the_road() {
 fn memory_stays_bounded_on_long_drives_with_any_sample_rate() {
     let road = road();
     let log = cc_log(&road);
-    let cfg = SwitchedArxConfig { capacity: 1500, ..Default::default() };
+    let cfg = SwitchedArxConfig {
+        capacity: 1500,
+        ..Default::default()
+    };
     let mut sw = SwitchedArx::with_config(road.clone(), cfg);
     // The log played three times at 10 Hz (interpolated), time continuing: 4 h of observations.
     let mut t = 0.0;
@@ -104,7 +150,11 @@ fn memory_stays_bounded_on_long_drives_with_any_sample_rate() {
                 let w = j as f64 / 10.0;
                 let s = log.s[i - 1] + w * (log.s[i] - log.s[i - 1]);
                 let v = log.v[i - 1] + w * (log.v[i] - log.v[i - 1]);
-                sw.observe(&Observation { t, s: s.min(road.end()), v });
+                sw.observe(&Observation {
+                    t,
+                    s: s.min(road.end()),
+                    v,
+                });
                 t += 0.1;
             }
         }
@@ -120,5 +170,8 @@ fn factory_knows_the_names_and_rejects_others() {
         assert_eq!(predict::make(name, road.clone()).unwrap().name(), name);
     }
     let err = predict::make("kalman", road).err().unwrap();
-    assert!(err.contains("kalman") && err.contains("switched_arx") && err.contains("constant"), "{err}");
+    assert!(
+        err.contains("kalman") && err.contains("switched_arx") && err.contains("constant"),
+        "{err}"
+    );
 }

@@ -36,7 +36,8 @@ fn report(p: &mut dyn Predictor, log: &LeaderLog) -> EvaluationReport {
 #[ignore]
 fn diag_dump() {
     let log = lacc_log();
-    log.write_csv(std::path::Path::new("/tmp/pred3/lacc.csv")).unwrap();
+    log.write_csv(std::path::Path::new("/tmp/pred3/lacc.csv"))
+        .unwrap();
     let mut p = SwitchedGreybox::new(road());
     let r = report(&mut p, log);
     eprintln!("{r}");
@@ -47,5 +48,12 @@ fn diag_dump() {
     }
     std::fs::write("/tmp/pred3/thesis.csv", out).unwrap();
     eprintln!("{:?}", p.model());
-    let _ = (SetSpeeds::default(), Observation { t: 0.0, s: 0.0, v: 0.0 });
+    let _ = (
+        SetSpeeds::default(),
+        Observation {
+            t: 0.0,
+            s: 0.0,
+            v: 0.0,
+        },
+    );
 }

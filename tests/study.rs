@@ -24,7 +24,12 @@ fn greybox_noise_free_is_exact_and_noisy_closed_loop_is_not() {
     for c in study.cases.iter().filter(|c| c.noise_std == 0.0) {
         // Round-off: the error bound of least squares is about cond x eps (x a small factor).
         for e in c.relative_errors {
-            assert!(e < 100.0 * c.roundoff_bound && e < 1e-6, "{}: {:?}", c.name, c.relative_errors);
+            assert!(
+                e < 100.0 * c.roundoff_bound && e < 1e-6,
+                "{}: {:?}",
+                c.name,
+                c.relative_errors
+            );
         }
     }
     let noisy_cl = &study.cases[3];

@@ -39,21 +39,6 @@ impl FollowerController for GapAcc {
         } else {
             0.5 * (self.free_speed - v)
         };
-        let p = &truck.params;
-        let alpha = road.angle(input.gps.position_m);
-        let force = p.m_tot(truck.gear) * a_des + p.resistance(v, alpha);
-        if force >= 0.0 {
-            Command {
-                engine_torque_nm: force / truck.k_e(),
-                brake_force_n: 0.0,
-            }
-        } else {
-            // Engine drag first, brakes for the rest.
-            let drag = -truck.k_e() * truck.coast_torque();
-            Command {
-                engine_torque_nm: f64::NEG_INFINITY,
-                brake_force_n: (-force - drag).max(0.0),
-            }
-        }
+        truck.command_for_accel(a_des, road.angle(input.gps.position_m))
     }
 }

@@ -214,7 +214,11 @@ impl Predictor for ArxPredictor {
         let o = f.model.orders;
         let now_t = (obs.t / self.config.dt).round() * self.config.dt;
         let mut y = vec![obs.v - f.v_mean];
-        y.extend(history(&self.store, o.output_lags(), now_t, obs.v, |x| x.v).iter().map(|v| v - f.v_mean));
+        y.extend(
+            history(&self.store, o.output_lags(), now_t, obs.v, |x| x.v)
+                .iter()
+                .map(|v| v - f.v_mean),
+        );
         y.truncate(o.output_lags().max(1));
         let alpha_now = road.angle(obs.s) - f.alpha_mean;
         let mut u = vec![alpha_now];

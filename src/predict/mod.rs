@@ -17,10 +17,10 @@ use std::sync::Arc;
 use crate::control::ControllerKind;
 use crate::road::Road;
 
-pub use constant::ConstantSpeed;
-pub use perfect::PerfectInformation;
 pub use arx::ArxPredictor;
 pub use auto::AutoPredictor;
+pub use constant::ConstantSpeed;
+pub use perfect::PerfectInformation;
 pub use switched_arx::SwitchedArx;
 pub use switched_greybox::SwitchedGreybox;
 

@@ -89,7 +89,7 @@ impl Default for SwitchedArxConfig {
             orders: ArxOrders::THESIS,
             dt: 1.0,
             capacity: 7200,
-            refit_every: 30,
+            refit_every: 60,
             alpha_down: ALPHA_DOWN,
             alpha_up: ALPHA_UP,
             k_sigma: 3.0,
@@ -291,15 +291,21 @@ impl SwitchedArx {
         let fit = |target: &dyn Fn(f64) -> f64, input: &dyn Fn(f64) -> f64| -> Option<Arx> {
             let y: Vec<f64> = v.iter().map(|&x| target(x - v_cc)).collect();
             let u: Vec<f64> = alpha.iter().map(|&a| input(a)).collect();
-            let data: Vec<(&[f64], &[f64])> =
-                segs.iter().map(|r| (&y[r.clone()], &u[r.clone()])).collect();
-            Arx::fit_segments(c.orders, &data).ok().filter(Arx::is_stable)
+            let data: Vec<(&[f64], &[f64])> = segs
+                .iter()
+                .map(|r| (&y[r.clone()], &u[r.clone()]))
+                .collect();
+            Arx::fit_segments(c.orders, &data)
+                .ok()
+                .filter(Arx::is_stable)
         };
         let signed = match c.structure {
             Structure::Additive => None,
-            Structure::SignedState => fit_signed(c.orders, &v, &vs, &alpha, &segs, v_cc, sigma_cc, v_dhsc)
-                .filter(|_| !down_angles.is_empty() && !up_angles.is_empty())
-                .or_else(|| old.as_ref().and_then(|m| m.signed.clone())),
+            Structure::SignedState => {
+                fit_signed(c.orders, &vs, &alpha, &segs, v_cc, sigma_cc, v_dhsc)
+                    .filter(|_| !down_angles.is_empty() && !up_angles.is_empty())
+                    .or_else(|| old.as_ref().and_then(|m| m.signed.clone()))
+            }
         };
         let (mut alpha_d, mut alpha_u) = (alpha_d, alpha_u);
         if let Some(sm) = &signed {
@@ -314,7 +320,11 @@ impl SwitchedArx {
             down = None;
             up = None;
         } else if c.threshold_search {
-            let sim_err = |m: &Arx, target: &dyn Fn(f64) -> f64, input: &dyn Fn(f64) -> f64, lo: f64, hi: f64| {
+            let sim_err = |m: &Arx,
+                           target: &dyn Fn(f64) -> f64,
+                           input: &dyn Fn(f64) -> f64,
+                           lo: f64,
+                           hi: f64| {
                 let mut err = 0.0;
                 for r in &segs {
                     let u: Vec<f64> = alpha[r.clone()].iter().map(|&a| input(a)).collect();
@@ -341,7 +351,7 @@ impl SwitchedArx {
                     }
                     if let Some(m) = fit(&|d| d.max(0.0), &input) {
                         let e = sim_err(&m, &|d| d.max(0.0), &input, 0.0, span);
-                        if best_down.as_ref().map_or(true, |b| e < b.0) {
+                        if best_down.as_ref().is_none_or(|b| e < b.0) {
                             best_down = Some((e, ad, m));
                         }
                     }
@@ -356,7 +366,7 @@ impl SwitchedArx {
                     }
                     if let Some(m) = fit(&|d| d.min(0.0), &input) {
                         let e = sim_err(&m, &|d| d.min(0.0), &input, f64::NEG_INFINITY, 0.0);
-                        if best_up.as_ref().map_or(true, |b| e < b.0) {
+                        if best_up.as_ref().is_none_or(|b| e < b.0) {
                             best_up = Some((e, au, m));
                         }
                     }
@@ -469,7 +479,6 @@ impl SwitchedArx {
 #[allow(clippy::too_many_arguments)]
 fn fit_signed(
     orders: ArxOrders,
-    v: &[f64],
     vs: &[f64],
     alpha: &[f64],
     segs: &[std::ops::Range<usize>],
@@ -537,7 +546,11 @@ fn simulate_clipped(m: &Arx, u: &[f64], lo: f64, hi: f64) -> Vec<f64> {
     let mut u_hist = vec![0.0; nu];
     let mut out = Vec::with_capacity(u.len());
     for (n, &un) in u.iter().enumerate() {
-        let y = if n == 0 { 0.0 } else { arx_step(m, &mut y_hist, &u_hist).clamp(lo, hi) };
+        let y = if n == 0 {
+            0.0
+        } else {
+            arx_step(m, &mut y_hist, &u_hist).clamp(lo, hi)
+        };
         if n > 0 {
             y_hist[0] = y;
         }
@@ -553,8 +566,11 @@ fn simulate_clipped(m: &Arx, u: &[f64], lo: f64, hi: f64) -> Vec<f64> {
 pub fn smoothed_mode(x: &[f64], bin: f64, bandwidth: f64) -> f64 {
     let (lo, hi) = x
         .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
-    if !(hi > lo) {
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
+    // Also catches NaN bounds.
+    if hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater) {
         return lo;
     }
     let n = ((hi - lo) / bin).ceil() as usize + 1;
@@ -668,10 +684,12 @@ impl Predictor for SwitchedArx {
     }
 
     fn is_trained(&self) -> bool {
-        self.model.as_ref().is_some_and(|m| match self.config.structure {
-            Structure::Additive => m.down.is_some() && m.up.is_some(),
-            Structure::SignedState => m.signed.is_some(),
-        })
+        self.model
+            .as_ref()
+            .is_some_and(|m| match self.config.structure {
+                Structure::Additive => m.down.is_some() && m.up.is_some(),
+                Structure::SignedState => m.signed.is_some(),
+            })
     }
 
     fn estimates(&self) -> Estimates {

@@ -42,6 +42,9 @@ pub enum StartModel {
     /// Coast just early enough that the peak stays at the observed peak level (only where CC
     /// would brake).
     PeakTarget,
+    /// As [`StartModel::PeakTarget`], but a downhill that needs a deeper dip than the deepest
+    /// observed one is coasted with that deepest dip (braking unavoidable, coasting shortens it).
+    PeakTargetCapped,
     /// Affine start-time model (5.10): `dt = c1 * mean slope + c2 * height + c3`.
     AffineStartTime,
     /// No look-ahead: the leader behaves like CC.
@@ -356,6 +359,14 @@ impl SwitchedGreybox {
         )
     }
 
+    /// Learned downhill profiles as (rise position [m], dip [m/s], peak [m/s], lead [s]).
+    pub fn downhill_profiles(&self) -> Vec<(f64, f64, f64, f64)> {
+        self.events
+            .iter()
+            .map(|e| (e.s_rise, e.dip, e.peak, e.lead_s))
+            .collect()
+    }
+
     /// Estimated radar speed noise [m/s].
     pub fn noise_std(&self) -> f64 {
         self.noise_std
@@ -659,6 +670,7 @@ impl SwitchedGreybox {
             StartModel::Symmetric => StartRule::Symmetric,
             StartModel::None => StartRule::None,
             StartModel::PeakTarget => peak_rule(true),
+            StartModel::PeakTargetCapped => peak_rule(false),
             StartModel::AffineStartTime => affine_rule().unwrap_or(StartRule::Symmetric),
             StartModel::Learned => {
                 let Some(coast) = m.coast else {

@@ -93,8 +93,8 @@ impl Arx {
     pub fn step(&self, y_past: &[f64], u_now: f64, u_past: &[f64]) -> f64 {
         let o = self.orders;
         let mut y = 0.0;
-        for i in 0..o.na {
-            y -= self.a[i] * y_past[i];
+        for (a, y_prev) in self.a.iter().zip(y_past).take(o.na) {
+            y -= a * y_prev;
         }
         for j in 0..o.nb {
             let lag = o.nk + j; // u[n - lag]

@@ -109,7 +109,7 @@ impl NormalEquations {
         let smax = svd.singular_values.max();
         let smin = svd.singular_values.min();
         // The normal matrix squares the condition number, so 1e-13 here is ~3e-7 on Phi.
-        if !(smin > smax * 1e-13) {
+        if smin.partial_cmp(&(smax * 1e-13)) != Some(std::cmp::Ordering::Greater) {
             let rank = svd
                 .singular_values
                 .iter()

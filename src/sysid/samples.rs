@@ -39,7 +39,10 @@ pub struct UniformSamples {
 
 impl UniformSamples {
     pub fn new(dt: f64, capacity: usize) -> Self {
-        assert!(dt > 0.0 && capacity > 0, "grid step and capacity must be positive");
+        assert!(
+            dt > 0.0 && capacity > 0,
+            "grid step and capacity must be positive"
+        );
         UniformSamples {
             dt,
             capacity,
@@ -76,12 +79,7 @@ impl UniformSamples {
             }
             None => {}
         }
-        self.open = Some(Bin {
-            index,
-            n: 1,
-            s,
-            v,
-        });
+        self.open = Some(Bin { index, n: 1, s, v });
         closed
     }
 

@@ -321,6 +321,29 @@ impl Truck {
         self.params.k_e(self.gear)
     }
 
+    /// The command that produces the net wheel force `force` [N] in the current gear: traction
+    /// when positive; when negative, the engine's drag first and the brakes for the rest.
+    pub fn command_for_force(&self, force: f64) -> Command {
+        if force >= 0.0 {
+            Command {
+                engine_torque_nm: force / self.k_e(),
+                brake_force_n: 0.0,
+            }
+        } else {
+            let drag = -self.k_e() * self.coast_torque();
+            Command {
+                engine_torque_nm: f64::NEG_INFINITY,
+                brake_force_n: (-force - drag).max(0.0),
+            }
+        }
+    }
+
+    /// The command that gives acceleration `accel` [m/s^2] on road angle `alpha` per (3.11).
+    pub fn command_for_accel(&self, accel: f64, alpha: f64) -> Command {
+        let p = &self.params;
+        self.command_for_force(p.m_tot(self.gear) * accel + p.resistance(self.v, alpha))
+    }
+
     pub fn max_torque(&self) -> f64 {
         self.params.max_torque(self.v, self.gear)
     }

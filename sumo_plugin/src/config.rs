@@ -131,7 +131,7 @@ pub enum TypeControl {
         #[serde(default = "default_v_dhsc")]
         max_speed_kmh: f64,
         #[serde(default)]
-        mpc: MpcConfig,
+        mpc: Box<MpcConfig>,
     },
 }
 
@@ -404,14 +404,23 @@ time_gap_s = 1.5
         );
         let mpc = mpc.replace("learning", "auto");
         assert!(Config::parse(&mpc, p).is_ok());
-        let e = Config::parse(&format!("{mpc}[types.follow.mpc]\ndesired_gapp_m = 20\n"), p)
-            .unwrap_err()
-            .to_string();
+        let e = Config::parse(
+            &format!("{mpc}[types.follow.mpc]\ndesired_gapp_m = 20\n"),
+            p,
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("s.toml") && e.contains("desired_gapp_m"), "{e}");
-        let e = Config::parse(&format!("{mpc}[types.follow.mpc]\nmin_gap_fraction = 2\n"), p)
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("[types.follow]") && e.contains("min_gap_fraction"), "{e}");
+        let e = Config::parse(
+            &format!("{mpc}[types.follow.mpc]\nmin_gap_fraction = 2\n"),
+            p,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("[types.follow]") && e.contains("min_gap_fraction"),
+            "{e}"
+        );
         let e = Config::parse(&format!("truck = \"bus\"\n{GOOD}"), p)
             .unwrap_err()
             .to_string();

@@ -53,11 +53,11 @@ pub enum RunError {
 pub type FollowerFactory = Box<
     dyn Sync
         + Fn(
-        &str,
-        &TypeControl,
-        &Arc<Road>,
-        &TruckParams,
-    ) -> Result<Box<dyn FollowerController>, String>,
+            &str,
+            &TypeControl,
+            &Arc<Road>,
+            &TruckParams,
+        ) -> Result<Box<dyn FollowerController>, String>,
 >;
 
 /// The gap-law ACC with a constant-time-gap spacing policy, and a speed cap (a truck does not
@@ -125,7 +125,10 @@ pub fn default_follower(
             free_speed_kmh / 3.6,
             max_speed_kmh / 3.6,
         ))),
-        _ => Err(format!("[types.{vtype}]: {} is not a follower controller", control.name())),
+        _ => Err(format!(
+            "[types.{vtype}]: {} is not a follower controller",
+            control.name()
+        )),
     }
 }
 
@@ -575,7 +578,7 @@ impl Runner {
             } => Brain::Mpc(Box::new(
                 MpcBrain::new(
                     predictor,
-                    mpc.clone(),
+                    (**mpc).clone(),
                     SetSpeeds {
                         v_cc: free_speed_kmh / 3.6,
                         v_dhsc: max_speed_kmh / 3.6,

@@ -187,3 +187,64 @@ fn unknown_vtype_is_reported() {
         "lists the known types: {err}"
     );
 }
+
+/// Followers with the predictor + MPC (hilly20_mpc_predictor.toml) against the constant-speed
+/// baseline (hilly20_mpc_constant.toml): same routes and seed. Nothing collides, the gaps stay
+/// near the safe distance outside documented cut-ins, and the predictor does not cost fuel.
+#[test]
+fn hilly20_mpc_predictor_vs_constant() {
+    use leadpredict::mpc::MpcConfig;
+    use leadpredict_sumo::config::Config;
+    use leadpredict_sumo::plugin::{Runner, TruckSummary, MIN_SAFE_GAP_M};
+    let _guard = lock();
+    let mpc = MpcConfig::default();
+    // Below the safe distance the emergency law drives; a leader decelerating at `a` holds the
+    // gap about a / k_gap below it. The controllers handle leaders braking at up to the plugin's
+    // comfort deceleration (1.5 m/s^2) before its safety layer steps in.
+    let bound = mpc.safe_gap_m() - 1.5 / mpc.emergency_k_gap;
+    let run = |file: &str| -> Vec<TruckSummary> {
+        let summary = Runner::new(Config::from_file(scenario(file)).unwrap())
+            .run()
+            .unwrap();
+        assert!(
+            summary.collisions.is_empty(),
+            "{file}: {:?}",
+            summary.collisions
+        );
+        let followers: Vec<TruckSummary> = summary
+            .trucks
+            .into_iter()
+            .filter(|t| t.controller == "mpc")
+            .collect();
+        assert_eq!(followers.len(), 6, "{file}");
+        for t in &followers {
+            assert!(t.arrived, "{file}: {} did not arrive", t.id);
+            assert!(t.min_gap_m.unwrap() > MIN_SAFE_GAP_M, "{file}: {t:?}");
+            assert_eq!(t.safe_gap_m, Some(mpc.safe_gap_m()));
+            assert!(t.cut_ins.iter().all(|c| c.gap_m < mpc.safe_gap_m()));
+            let outside = t.min_gap_outside_cut_ins_m.unwrap();
+            assert!(outside > bound, "{file}: {} min gap {outside} m", t.id);
+            assert!(
+                t.time_below_safe_s < 0.1 * (t.end_s - t.depart_s),
+                "{file}: {} {} s below the safe distance",
+                t.id,
+                t.time_below_safe_s
+            );
+        }
+        followers
+    };
+    let pred = run("hilly20_mpc_predictor.toml");
+    let cs = run("hilly20_mpc_constant.toml");
+    let fuel = |ts: &[TruckSummary]| ts.iter().map(|t| t.fuel_model_g).sum::<f64>();
+    let (fp, fc) = (fuel(&pred), fuel(&cs));
+    eprintln!(
+        "MPC followers: predictor {fp:.0} g, constant {fc:.0} g ({:+.2} %)",
+        100.0 * (fp / fc - 1.0)
+    );
+    // The predictor is trusted for only part of 20 km and a cut-in leader drives at SUMO's
+    // constant speed (where the baseline is exact); see tests/python/test_sumo_plugin.py.
+    assert!(fp < fc * 1.01, "predictor {fp} g vs constant {fc} g");
+    assert!(pred
+        .iter()
+        .any(|t| t.predictor_trained_s.unwrap_or(0.0) > 0.0));
+}
