@@ -10,7 +10,7 @@ use leadpredict::follow::{FollowerController, GapAcc};
 use leadpredict::mpc::MpcFollower;
 use leadpredict::road::Road;
 use leadpredict::sensor::SensorConfig;
-use leadpredict::sim::{run_follower, run_leader, Clock, FollowerStart};
+use leadpredict::sim::{run_follower, run_leader, Clock, FollowerRun, FollowerStart, LeaderRun};
 use leadpredict::vehicle::presets;
 
 use crate::models::lead_follower::{make_predictor, mpc_config};
@@ -64,6 +64,28 @@ pub fn run_platoon(
     leader: ControllerKind,
     follower: FollowerKind,
 ) -> Result<PlatoonResult, String> {
+    let (lead, run) = platoon_runs(road, duration_s, leader, follower)?;
+    let last = run
+        .samples
+        .last()
+        .ok_or("the follower run has no samples")?;
+    Ok(PlatoonResult {
+        leader_fuel_g: lead.totals.fuel_kg * 1000.0,
+        follower_fuel_g: run.totals.totals.fuel_kg * 1000.0,
+        min_gap_m: run.totals.min_gap_m,
+        follower_s_end: last.own.s,
+        follower_v_end: last.own.v,
+    })
+}
+
+/// The leader and follower runs of [`run_platoon`], every plant step logged (the follower's
+/// samples hold exactly the LeadFollower FMU's inputs: own speed and position, radar).
+pub fn platoon_runs(
+    road: &Arc<Road>,
+    duration_s: f64,
+    leader: ControllerKind,
+    follower: FollowerKind,
+) -> Result<(LeaderRun, FollowerRun), String> {
     let clock = Clock {
         dt: 0.1,
         duration_s,
@@ -109,15 +131,5 @@ pub fn run_platoon(
         0,
         &clock,
     );
-    let last = run
-        .samples
-        .last()
-        .ok_or("the follower run has no samples")?;
-    Ok(PlatoonResult {
-        leader_fuel_g: lead.totals.fuel_kg * 1000.0,
-        follower_fuel_g: run.totals.totals.fuel_kg * 1000.0,
-        min_gap_m: run.totals.min_gap_m,
-        follower_s_end: last.own.s,
-        follower_v_end: last.own.v,
-    })
+    Ok((lead, run))
 }
