@@ -208,7 +208,7 @@ fn paired(inputs: &[StepInputs], rounds: usize) {
     for round in 0..rounds {
         let (mut a, mut b) = (InProcess::new(), ThroughFmi::new());
         for (k, x) in inputs.iter().enumerate() {
-            let mut time = |f: &mut dyn FnMut() -> f64| {
+            let time = |f: &mut dyn FnMut() -> f64| {
                 let started = Instant::now();
                 std::hint::black_box(f());
                 started.elapsed().as_nanos() as f64
