@@ -166,7 +166,7 @@ fn memory_stays_bounded_on_long_drives_with_any_sample_rate() {
 #[test]
 fn factory_knows_the_names_and_rejects_others() {
     let road = road();
-    for name in ["constant", "arx", "switched_arx"] {
+    for name in predict::PREDICTOR_NAMES {
         assert_eq!(predict::make(name, road.clone()).unwrap().name(), name);
     }
     let err = predict::make("kalman", road).err().unwrap();

@@ -149,7 +149,7 @@ pub trait Predictor: Send {
 pub type RoadMap = Arc<Road>;
 
 /// Names accepted by [`make`].
-pub const PREDICTOR_NAMES: [&str; 4] = ["constant", "arx", "switched_arx", "switched_greybox"];
+pub const PREDICTOR_NAMES: [&str; 5] = ["constant", "arx", "switched_arx", "switched_greybox", "auto"];
 
 /// Builds a predictor by name with its default configuration (`perfect` needs the true
 /// trajectory and is built directly with [`PerfectInformation::new`]).
@@ -159,6 +159,7 @@ pub fn make(name: &str, road: Arc<Road>) -> Result<Box<dyn Predictor>, String> {
         "arx" => Ok(Box::new(ArxPredictor::new(road))),
         "switched_arx" => Ok(Box::new(SwitchedArx::new(road))),
         "switched_greybox" => Ok(Box::new(SwitchedGreybox::new(road))),
+        "auto" => Ok(Box::new(AutoPredictor::new(road))),
         _ => Err(format!(
             "unknown predictor `{name}`; valid names: {}",
             PREDICTOR_NAMES.join(", ")

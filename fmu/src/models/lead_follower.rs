@@ -13,7 +13,6 @@ use std::time::Instant;
 use leadpredict::control::ControllerKind;
 use leadpredict::follow::{FollowerController, FollowerInput, GapAcc};
 use leadpredict::mpc::{FallbackReason, MpcConfig, MpcFollower, QpStatus};
-use leadpredict::predict::auto::AutoPredictor;
 use leadpredict::predict::{Estimates, Horizon, Observation, Predictor, Trajectory};
 use leadpredict::road::Road;
 use leadpredict::sensor::{GpsReading, RadarReading};
@@ -128,11 +127,8 @@ pub static DEFINITION: ModelDefinition = ModelDefinition {
 /// The leader predictor named by the `predictor` parameter: `auto` (the controller classifier
 /// running the CC and LACC predictors side by side) or any name of `leadpredict::predict::make`.
 pub fn make_predictor(name: &str, road: &Arc<Road>) -> Result<Box<dyn Predictor>, String> {
-    match name {
-        "auto" => Ok(Box::new(AutoPredictor::new(road.clone()))),
-        other => leadpredict::predict::make(other, road.clone())
-            .map_err(|e| format!("predictor = {other:?} refused: {e}, auto")),
-    }
+    leadpredict::predict::make(name, road.clone())
+        .map_err(|e| format!("predictor = {name:?} refused: {e}"))
 }
 
 /// The MPC settings the FMU's parameters stand for (the other settings keep their defaults).
