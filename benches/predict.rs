@@ -1,44 +1,91 @@
-//! One observe + one 150 s prediction per iteration, on a predictor trained on a CC leader of
-//! the long-haul scenario (target <= 50 us). Refits (every 60 samples once trained) are included in the
-//! mean; the median shows the common case.
+//! One observe + one 150 s prediction per iteration (target <= 50 us), for each learning
+//! predictor behind the leader it is made for, trained first on the leader's first 1200 s of the
+//! long-haul scenario and then stepped through the rest of the drive in order (at its end a
+//! freshly trained predictor starts again, untimed). Refits (about every minute once trained)
+//! fall into some iterations and are included in the mean.
 
 use std::path::Path;
 use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use leadpredict::control::ControllerKind;
-use leadpredict::predict::{Horizon, Observation, Predictor, SwitchedArx};
+use leadpredict::evaluate::LeaderLog;
+use leadpredict::predict::{self, Horizon, Observation, Predictor};
+use leadpredict::road::Road;
 use leadpredict::study::{default_leader, long_haul_road};
+
+const TRAIN: usize = 1200;
+
+fn obs(log: &LeaderLog, i: usize) -> Observation {
+    Observation {
+        t: log.t[i],
+        s: log.s[i],
+        v: log.v[i],
+    }
+}
+
+fn trained(name: &str, road: &Arc<Road>, log: &LeaderLog) -> Box<dyn Predictor> {
+    let mut p = predict::make(name, road.clone()).unwrap();
+    for i in 0..TRAIN {
+        p.observe(&obs(log, i));
+    }
+    p
+}
+
+/// Times every step of one pass over the test period: the median is the common step, the p99
+/// and the mean show the refits.
+fn per_step_summary(name: &str, road: &Arc<Road>, log: &LeaderLog, horizon: &Horizon) {
+    let mut p = trained(name, road, log);
+    let mut us: Vec<f64> = (TRAIN..log.len())
+        .map(|i| {
+            let started = Instant::now();
+            p.observe(&obs(log, i));
+            black_box(p.predict(horizon));
+            started.elapsed().as_secs_f64() * 1e6
+        })
+        .collect();
+    let mean = us.iter().sum::<f64>() / us.len() as f64;
+    us.sort_by(f64::total_cmp);
+    println!(
+        "{name}: {} steps, median {:.1} us, p99 {:.1} us, mean {:.1} us",
+        us.len(),
+        us[us.len() / 2],
+        us[us.len() * 99 / 100],
+        mean
+    );
+}
 
 fn observe_and_predict(c: &mut Criterion) {
     let road = Arc::new(long_haul_road(Path::new(env!("CARGO_MANIFEST_DIR"))).unwrap());
-    let log = default_leader(&road, ControllerKind::Cc, 1);
-    let mut p = SwitchedArx::new(road.clone());
-    for i in 0..1200 {
-        p.observe(&Observation {
-            t: log.t[i],
-            s: log.s[i],
-            v: log.v[i],
+    let horizon = Horizon::default();
+    for (name, leader) in [
+        ("switched_arx", ControllerKind::Cc),
+        ("switched_greybox", ControllerKind::Lacc),
+        ("auto", ControllerKind::Lacc),
+    ] {
+        let log = default_leader(&road, leader, 1);
+        per_step_summary(name, &road, &log, &horizon);
+        let mut p = trained(name, &road, &log);
+        let mut i = TRAIN;
+        c.bench_function(&format!("{name} observe + predict 150 s"), |b| {
+            b.iter_custom(|iters| {
+                let mut total = Duration::ZERO;
+                for _ in 0..iters {
+                    if i == log.len() {
+                        p = trained(name, &road, &log);
+                        i = TRAIN;
+                    }
+                    let started = Instant::now();
+                    p.observe(&obs(&log, i));
+                    black_box(p.predict(&horizon));
+                    total += started.elapsed();
+                    i += 1;
+                }
+                total
+            })
         });
     }
-    assert!(p.is_trained());
-    let horizon = Horizon::default();
-    let mut k = 0usize;
-    c.bench_function("switched_arx observe + predict 150 s", |b| {
-        b.iter(|| {
-            let i = 1200 + k % (log.len() - 1200);
-            p.observe(&Observation {
-                t: 1200.0 + k as f64,
-                s: log.s[i],
-                v: log.v[i],
-            });
-            k += 1;
-            black_box(p.predict(&horizon))
-        })
-    });
-    c.bench_function("switched_arx predict 150 s only", |b| {
-        b.iter(|| black_box(p.predict(&horizon)))
-    });
 }
 
 criterion_group!(benches, observe_and_predict);
