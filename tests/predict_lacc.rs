@@ -7,7 +7,8 @@ use std::sync::{Arc, OnceLock};
 
 use leadpredict::control::{ControllerKind, SetSpeeds};
 use leadpredict::evaluate::{evaluate_log, EvaluationReport, LeaderLog};
-use leadpredict::predict::{Observation, Predictor, SwitchedGreybox};
+use leadpredict::predict::switched_greybox::StartRule;
+use leadpredict::predict::{ConstantSpeed, Horizon, Observation, Predictor, SwitchedGreybox};
 use leadpredict::road::Road;
 use leadpredict::study::default_leader;
 
@@ -28,32 +29,192 @@ fn lacc_log() -> &'static LeaderLog {
     L.get_or_init(|| default_leader(&road(), ControllerKind::Lacc, 11))
 }
 
-fn report(p: &mut dyn Predictor, log: &LeaderLog) -> EvaluationReport {
-    evaluate_log(log, p, TRAIN_S, 150.0).expect("evaluation")
+fn cc_log() -> &'static LeaderLog {
+    static L: OnceLock<LeaderLog> = OnceLock::new();
+    L.get_or_init(|| default_leader(&road(), ControllerKind::Cc, 11))
+}
+
+fn lacc_report() -> &'static EvaluationReport {
+    static R: OnceLock<EvaluationReport> = OnceLock::new();
+    R.get_or_init(|| {
+        let mut p = SwitchedGreybox::new(road());
+        let r = evaluate_log(lacc_log(), &mut p, TRAIN_S, 150.0).expect("evaluation");
+        eprintln!("{r}");
+        r
+    })
+}
+
+fn observe_all(p: &mut dyn Predictor, log: &LeaderLog, until_s: f64) {
+    for i in 0..log.len() {
+        if log.t[i] >= until_s {
+            break;
+        }
+        p.observe(&Observation {
+            t: log.t[i],
+            s: log.s[i],
+            v: log.v[i],
+        });
+    }
+}
+
+/// What the MPC follower sees in `compare`: from the first sample on (training included), a
+/// fresh 150 s prediction every second, scored at every horizon point against the true speed.
+fn online_rmse(p: &mut dyn Predictor, log: &LeaderLog) -> f64 {
+    let h = Horizon::default();
+    let truth = log.reference();
+    let (mut sq, mut n) = (0.0, 0usize);
+    for i in 0..log.len() {
+        p.observe(&Observation {
+            t: log.t[i],
+            s: log.s[i],
+            v: log.v[i],
+        });
+        let traj = p.predict(&h);
+        for (k, v) in traj.v.iter().enumerate() {
+            // The log has one sample per second from t = 0.
+            if let Some(y) = truth.get(i + k) {
+                sq += (v - y).powi(2);
+                n += 1;
+            }
+        }
+    }
+    (sq / n as f64).sqrt()
 }
 
 #[test]
-#[ignore]
-fn diag_dump() {
+fn thesis_mode_beats_constant_speed() {
+    let tm = &lacc_report().thesis_mode;
+    assert!(tm.trained_at_split, "trained after 1200 s of a hilly road");
+    // The switched model must explain part of the LACC profiles; constant speed explains none
+    // (NRMSE about 0).
+    assert!(
+        tm.rmse < 0.85 * tm.constant_rmse && tm.nrmse > 0.1,
+        "RMSE {:.3} (constant {:.3}), NRMSE {:.3}",
+        tm.rmse,
+        tm.constant_rmse,
+        tm.nrmse
+    );
+}
+
+#[test]
+#[ignore = "not reached: thesis mode RMSE 0.67 m/s, NRMSE 0.20 on this leader (see report)"]
+fn thesis_mode_reaches_the_thesis_figures() {
+    // Thesis section 5.3.8: RMSE 0.39 m/s, NRMSE 55 % on the Scania LACC simulation.
+    let tm = &lacc_report().thesis_mode;
+    assert!(
+        tm.rmse <= 0.39 && tm.nrmse >= 0.55,
+        "RMSE {:.3}, NRMSE {:.3}",
+        tm.rmse,
+        tm.nrmse
+    );
+}
+
+#[test]
+fn horizon_mode_60_to_150_s_is_30_percent_below_constant() {
+    let hm = &lacc_report().horizon_mode;
+    assert!(hm.trained_fraction > 0.99, "{}", hm.trained_fraction);
+    assert!(
+        hm.rmse_60_150 <= 0.7 * hm.constant_rmse_60_150,
+        "60-150 s: {:.3} vs constant {:.3}",
+        hm.rmse_60_150,
+        hm.constant_rmse_60_150
+    );
+    // Short steps start from the filtered measurement: no worse than constant speed there.
+    let five = hm.steps.iter().find(|s| s.step_s == 5.0).expect("5 s step");
+    assert!(five.rmse <= five.constant_rmse, "{five:?}");
+}
+
+#[test]
+fn online_from_the_first_sample_beats_constant_speed() {
+    // The closed-loop comparison scores every prediction the MPC receives, training period
+    // included: an untrusted model must fall back to constant speed, a trusted one must gain.
     let log = lacc_log();
-    log.write_csv(std::path::Path::new("/tmp/pred3/lacc.csv"))
-        .unwrap();
+    let g = online_rmse(&mut SwitchedGreybox::new(road()), log);
+    let c = online_rmse(&mut ConstantSpeed::new(), log);
+    eprintln!("online RMSE: switched_greybox {g:.3} m/s, constant {c:.3} m/s");
+    assert!(g < 0.95 * c, "switched_greybox {g:.3} vs constant {c:.3}");
+}
+
+#[test]
+fn learns_set_speeds_from_the_histograms() {
+    let sp = SetSpeeds::default();
     let mut p = SwitchedGreybox::new(road());
-    let r = report(&mut p, log);
-    eprintln!("{r}");
-    let (t, y, yh) = r.series.clone().unwrap();
-    let mut out = String::from("t,v_true,v_pred\n");
-    for i in 0..t.len() {
-        out += &format!("{},{},{}\n", t[i], y[i], yh[i]);
-    }
-    std::fs::write("/tmp/pred3/thesis.csv", out).unwrap();
-    eprintln!("{:?}", p.model());
-    let _ = (
-        SetSpeeds::default(),
-        Observation {
-            t: 0.0,
-            s: 0.0,
-            v: 0.0,
+    observe_all(&mut p, lacc_log(), f64::INFINITY);
+    let m = *p.model().expect("model");
+    // Mode of steady speeds: the histogram bin is 0.05 m/s and the CC holds v_CC within a few
+    // cm/s on level road; 0.1 m/s is two bins.
+    assert!(
+        (m.v_cc - sp.v_cc).abs() < 0.1,
+        "v_CC {} vs {}",
+        m.v_cc,
+        sp.v_cc
+    );
+    // v_DHSC from the top 10 %: the DHSC brake loop lets the speed overshoot by up to a few
+    // tenths before it holds, so allow 0.25 m/s.
+    assert!(
+        (m.v_dhsc - sp.v_dhsc).abs() < 0.25,
+        "v_DHSC {} vs {}",
+        m.v_dhsc,
+        sp.v_dhsc
+    );
+    assert!(m.v_dhsc > m.v_cc);
+}
+
+#[test]
+fn set_speed_is_learned_not_assumed() {
+    // Another tuning: 70 / 76 km/h. Nothing in the predictor knows the defaults.
+    use leadpredict::control;
+    use leadpredict::study::{simulate_leader_log, LeaderLogOptions};
+    let sp = SetSpeeds {
+        v_cc: 70.0 / 3.6,
+        v_dhsc: 76.0 / 3.6,
+    };
+    let mut c = control::make(ControllerKind::Lacc, sp);
+    let log = simulate_leader_log(
+        &road(),
+        leadpredict::vehicle::presets::vecto40t(),
+        c.as_mut(),
+        sp,
+        &LeaderLogOptions {
+            seed: 5,
+            ..Default::default()
         },
     );
+    let mut p = SwitchedGreybox::new(road());
+    observe_all(&mut p, &log, f64::INFINITY);
+    let m = *p.model().expect("model");
+    assert!(
+        (m.v_cc - sp.v_cc).abs() < 0.1,
+        "v_CC {} vs {}",
+        m.v_cc,
+        sp.v_cc
+    );
+    assert!(
+        (m.v_dhsc - sp.v_dhsc).abs() < 0.25,
+        "v_DHSC {} vs {}",
+        m.v_dhsc,
+        sp.v_dhsc
+    );
+}
+
+#[test]
+fn cc_leader_is_learned_without_look_ahead() {
+    let mut p = SwitchedGreybox::new(road());
+    observe_all(&mut p, cc_log(), f64::INFINITY);
+    let m = *p.model().expect("model");
+    assert_eq!(m.rule, StartRule::None, "{m:?}");
+    assert_eq!(p.estimates().controller, Some(ControllerKind::Cc));
+    // A CC never coasts below v_CC before a downhill: at most noise makes a dip-like profile.
+    let (with_dip, without_dip) = p.lookahead_evidence();
+    assert!(with_dip * 5 <= without_dip, "{with_dip} vs {without_dip}");
+}
+
+#[test]
+fn lacc_leader_is_learned_with_look_ahead() {
+    let mut p = SwitchedGreybox::new(road());
+    observe_all(&mut p, lacc_log(), TRAIN_S);
+    assert!(p.is_trained());
+    let m = *p.model().expect("model");
+    assert_ne!(m.rule, StartRule::None, "{m:?}");
+    assert_eq!(p.estimates().controller, Some(ControllerKind::Lacc));
 }

@@ -21,7 +21,15 @@
 //! from the fitted accelerations (the uphill/downhill angle thresholds of 5.3.5 are where those
 //! accelerations change sign); DHSC is a state that holds v_DHSC until the downhill ends (5.3.6);
 //! before each downhill the start rule places the coasting start. Times come from integrating the
-//! predicted speed, so the trajectory never uses the true future.
+//! predicted speed, so the trajectory never uses the true future. A leader seen coasting now
+//! (its recent acceleration matches the coast model, not the full-load recovery) is predicted to
+//! keep coasting until the downhill ahead has lifted it above v_CC.
+//!
+//! Self-validation: every 10 s the predictor stores its own 150 s prediction and later scores it
+//! against the measured speed, next to constant speed (forgotten over 300 s). Once there is
+//! evidence and the model is worse than constant speed, it is not trusted and predicts constant
+//! speed (`is_trained` false): the MPC never gets a model that loses to the baseline on recent
+//! data, e.g. early in training on a hilly road.
 
 use std::collections::VecDeque;
 
@@ -295,7 +303,43 @@ pub struct SwitchedGreybox {
     noise_std: f64,
     /// Evidence for look-ahead: profiles with a coasting dip vs downhills taken without one.
     lacc_votes: (usize, usize),
+    /// Own predictions waiting for the leader to reach them (self-validation, bounded).
+    checks: VecDeque<Check>,
+    next_check_t: f64,
+    /// Exponentially forgotten squared errors of the model and of constant speed on matured
+    /// checks, and their weight.
+    validation: Validation,
 }
+
+/// One of the predictor's own predictions, scored against later measurements.
+#[derive(Debug, Clone)]
+struct Check {
+    /// Speed at issue (what constant speed predicts) [m/s].
+    v_const: f64,
+    /// (time, predicted speed), in increasing time.
+    points: Vec<(f64, f64)>,
+    next: usize,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Validation {
+    pub sse_model: f64,
+    pub sse_constant: f64,
+    pub weight: f64,
+    last_t: f64,
+}
+
+/// Time between two self-validation predictions [s].
+const CHECK_EVERY_S: f64 = 10.0;
+/// Horizon points scored per check [s].
+const CHECK_STEPS_S: [f64; 15] = [
+    10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0, 90.0, 100.0, 110.0, 120.0, 130.0, 140.0, 150.0,
+];
+/// Forgetting time constant of the validation errors [s]: long enough to span a few hills.
+const VALIDATION_TAU_S: f64 = 300.0;
+/// Scored points needed before the self-validation may distrust the model (about 20 s of
+/// matured checks): without evidence the structurally complete model is used.
+const VALIDATION_MIN_WEIGHT: f64 = 30.0;
 
 const HIST_BIN: f64 = 0.05;
 const HIST_MAX: f64 = 60.0;
@@ -331,6 +375,9 @@ impl SwitchedGreybox {
             model: None,
             noise_std: 0.1,
             lacc_votes: (0, 0),
+            checks: VecDeque::new(),
+            next_check_t: f64::NEG_INFINITY,
+            validation: Validation::default(),
         }
     }
 
@@ -396,7 +443,8 @@ impl SwitchedGreybox {
         }
         // Smooth over the noise so that the mode is not a noise spike.
         let half = ((self.noise_std / HIST_BIN).round() as usize).clamp(1, 10);
-        let smooth: Vec<f64> = moving_average(h, half);
+        let half_cc = ((self.noise_std / 21f64.sqrt() / HIST_BIN).round() as usize).clamp(1, 10);
+        let smooth: Vec<f64> = moving_average(h, half_cc);
         let floor_bin = (5.0 / HIST_BIN) as usize;
         let (mode, _) = smooth
             .iter()
@@ -404,7 +452,7 @@ impl SwitchedGreybox {
             .skip(floor_bin)
             .fold((0, -1.0), |b, (i, &c)| if c > b.1 { (i, c) } else { b });
         // Refine with the mean of the raw counts near the mode.
-        let w = 2 * half + 1;
+        let w = 2 * half_cc + 1;
         let (lo, hi) = (mode.saturating_sub(w), (mode + w + 1).min(h.len()));
         let (mut sw, mut sv) = (0.0, 0.0);
         for (i, &c) in h.iter().enumerate().take(hi).skip(lo) {
@@ -690,6 +738,10 @@ impl SwitchedGreybox {
                     candidates.push(r);
                 }
                 let mut best = (StartRule::None, f64::INFINITY);
+                // Hysteresis: the rule in use stays unless another explains the dips clearly
+                // better (rules flipping with each new profile make the prediction jump).
+                let current = self.model.map(|old| std::mem::discriminant(&old.rule));
+                let mut kept: Option<(StartRule, f64)> = None;
                 for rule in candidates {
                     let err: f64 = self
                         .events
@@ -703,8 +755,14 @@ impl SwitchedGreybox {
                     if err < best.1 - 1e-12 {
                         best = (rule, err);
                     }
+                    if current == Some(std::mem::discriminant(&rule)) {
+                        kept = Some((rule, err));
+                    }
                 }
-                best.0
+                match kept {
+                    Some((rule, err)) if best.1 >= 0.8 * err => rule,
+                    _ => best.0,
+                }
             }
         }
     }
@@ -730,7 +788,14 @@ impl SwitchedGreybox {
 
     /// Predicted speed on a distance grid from `(s0, v0)` over at least `length_m`:
     /// returns (positions, speeds).
-    fn simulate(&self, m: &GreyboxModel, s0: f64, v0: f64, length_m: f64) -> (Vec<f64>, Vec<f64>) {
+    fn simulate(
+        &self,
+        m: &GreyboxModel,
+        s0: f64,
+        v0: f64,
+        length_m: f64,
+        coasting: bool,
+    ) -> (Vec<f64>, Vec<f64>) {
         let ds = self.config.ds_m;
         let coast = m.coast.expect("simulate needs a coast model");
         let drive = m.drive;
@@ -742,8 +807,11 @@ impl SwitchedGreybox {
         let lo = k0.saturating_sub(back);
         let hi = k0 + steps + ahead;
         let angle = |k: usize| self.cell_angle[k.min(n_cells - 1)];
+        // Until an uphill has shown the full-load acceleration, assume none beyond holding the
+        // speed (as constant speed would): an unlearned recovery is a guess, often a bad one.
         let a_max = |k: usize, v: f64| match drive {
             Some(d) => d.accel(angle(k), v),
+            None if v < m.v_cc => 0.0,
             None => f64::INFINITY,
         };
         let vcc2 = m.v_cc * m.v_cc;
@@ -815,6 +883,35 @@ impl SwitchedGreybox {
             }
         }
 
+        // A leader seen coasting now keeps coasting until the downhill ahead has lifted it above
+        // v_CC and it peaks (or the coast turns out pointless within reach).
+        if coasting && m.rule != StartRule::None {
+            if let Some(w) = windows.iter_mut().find(|w| w.1 >= k0) {
+                if w.0 > k0 && w.0 - k0 <= ahead {
+                    w.0 = k0;
+                }
+            }
+            if !windows.iter().any(|w| w.0 <= k0 && w.1 >= k0) {
+                let floor2 = (m.v_cc - m.max_dip).max(1.0).powi(2);
+                let (mut e, mut risen, mut best) = (v0 * v0, false, (f64::NEG_INFINITY, k0));
+                for k in k0..(k0 + ahead).min(n_cells) {
+                    e = (e + 2.0 * coast.accel(angle(k), e.sqrt()) * ds).max(floor2);
+                    if e > vcc2 {
+                        risen = true;
+                        if e > best.0 {
+                            best = (e, k);
+                        }
+                    } else if risen {
+                        break;
+                    }
+                }
+                if risen {
+                    let at = windows.partition_point(|w| w.1 < k0);
+                    windows.insert(at, (k0, best.1));
+                }
+            }
+        }
+
         // Forward simulation from the current state.
         let mut pos = Vec::with_capacity(steps + 1);
         let mut vel = Vec::with_capacity(steps + 1);
@@ -851,11 +948,115 @@ impl SwitchedGreybox {
         (pos, vel)
     }
 
+    /// The switched model's prediction, trusted or not (None without a usable model).
+    fn model_prediction(&self, horizon: &Horizon) -> Option<Trajectory> {
+        let (t0, s0, v0) = self.current_speed()?;
+        let m = self.model.filter(|m| m.coast.is_some())?;
+        // Far below the set speed the leader is not cruising (traffic, stops): keep it simple.
+        if v0 < 0.4 * m.v_cc {
+            return None;
+        }
+        let length = horizon.length_s * m.v_dhsc.max(v0) + 100.0;
+        let coasting = self.coasting_now(&m, v0);
+        let (pos, vel) = self.simulate(&m, s0, v0, length, coasting);
+        // Times by integrating the predicted speed (constant acceleration per step).
+        let mut times = Vec::with_capacity(pos.len());
+        let mut t = t0;
+        times.push(t);
+        for i in 1..pos.len() {
+            t += 2.0 * (pos[i] - pos[i - 1]) / (vel[i] + vel[i - 1]);
+            times.push(t);
+        }
+        let n = horizon.points();
+        let mut out = Trajectory {
+            t: Vec::with_capacity(n),
+            s: Vec::with_capacity(n),
+            v: Vec::with_capacity(n),
+        };
+        let mut j = 0;
+        for k in 0..n {
+            let tk = t0 + k as f64 * horizon.dt;
+            while j + 2 < times.len() && times[j + 1] < tk {
+                j += 1;
+            }
+            let (ta, tb) = (times[j], times[j + 1]);
+            let (va, vb) = (vel[j], vel[j + 1]);
+            let tau = (tk - ta).clamp(0.0, tb - ta);
+            // Constant acceleration within the step.
+            let acc = (vb - va) / (tb - ta).max(1e-9);
+            out.t.push(tk);
+            out.v.push(va + acc * tau);
+            out.s.push(pos[j] + va * tau + 0.5 * acc * tau * tau);
+        }
+        Some(out)
+    }
+
     /// Start of cell `a` and end of cell `b` [m].
     fn cell_span(&self, a: usize, b: usize) -> (f64, f64) {
         let ds = self.config.ds_m;
         let start = self.road.start();
         (start + a as f64 * ds, start + (b + 1) as f64 * ds)
+    }
+
+    /// Whether the leader is coasting now: below the cruise band, its recent acceleration
+    /// matches the coast model better than the full-load recovery CC would show.
+    fn coasting_now(&self, m: &GreyboxModel, v0: f64) -> bool {
+        const N: usize = 8;
+        let (Some(coast), n) = (m.coast, self.history.len()) else {
+            return false;
+        };
+        if n < N || v0 > m.v_cc - m.band {
+            return false;
+        }
+        let pts: Vec<&Sample> = self.history.iter().skip(n - N).collect();
+        let mt = pts.iter().map(|q| q.t).sum::<f64>() / N as f64;
+        let mv = pts.iter().map(|q| q.v).sum::<f64>() / N as f64;
+        let sxx: f64 = pts.iter().map(|q| (q.t - mt).powi(2)).sum();
+        let sxy: f64 = pts.iter().map(|q| (q.t - mt) * (q.v - mv)).sum();
+        if sxx <= 0.0 {
+            return false;
+        }
+        let a_obs = sxy / sxx;
+        let alpha = pts.iter().map(|q| q.alpha).sum::<f64>() / N as f64;
+        let a_coast = coast.accel(alpha, v0);
+        let a_drive = m.drive.map_or(f64::INFINITY, |d| d.accel(alpha, v0));
+        // A climb at full load also decelerates; only a clearly separable coast counts.
+        let slope_std = self.noise_std / sxx.sqrt();
+        (a_obs - a_coast).abs() < 3.0 * slope_std
+            && (a_obs - a_coast).abs() < 0.5 * (a_obs - a_drive).abs()
+            && a_drive - a_coast > 6.0 * slope_std
+    }
+
+    /// Scores the matured points of earlier self-predictions against the measured speed (the
+    /// radar noise adds the same variance to both errors).
+    fn score_checks(&mut self, obs: &Observation) {
+        let v = &mut self.validation;
+        if v.weight > 0.0 {
+            let f = (-(obs.t - v.last_t).max(0.0) / VALIDATION_TAU_S).exp();
+            v.sse_model *= f;
+            v.sse_constant *= f;
+            v.weight *= f;
+        }
+        v.last_t = obs.t;
+        for c in self.checks.iter_mut() {
+            while let Some(&(t, vp)) = c.points.get(c.next) {
+                if t > obs.t + 0.5 {
+                    break;
+                }
+                if (t - obs.t).abs() <= 0.5 {
+                    v.sse_model += (vp - obs.v).powi(2);
+                    v.sse_constant += (c.v_const - obs.v).powi(2);
+                    v.weight += 1.0;
+                }
+                c.next += 1;
+            }
+        }
+        self.checks.retain(|c| c.next < c.points.len());
+    }
+
+    /// The self-validation scores (model vs constant speed on its own matured predictions).
+    pub fn validation(&self) -> Validation {
+        self.validation
     }
 
     /// Current speed with the radar noise reduced: local linear fit over the last samples.
@@ -984,7 +1185,9 @@ impl Predictor for SwitchedGreybox {
             let steady = (mean(j + 1, n) - mean(j - 10, j)).abs() < tol;
             let q = self.history[j];
             if steady && (LEVEL_ANGLE.0..LEVEL_ANGLE.1).contains(&q.alpha) {
-                add_to_histogram(&mut self.histogram, q.v);
+                // The 21-sample mean: its noise is 4.6 times smaller than a single sample's,
+                // which sharpens the mode.
+                add_to_histogram(&mut self.histogram, mean(j - 10, n));
             }
         }
         self.first_t.get_or_insert(obs.t);
@@ -992,13 +1195,41 @@ impl Predictor for SwitchedGreybox {
             self.refit();
             self.next_refit_t = obs.t + self.config.refit_period_s;
         }
+        self.score_checks(obs);
+        if obs.t >= self.next_check_t {
+            self.next_check_t = obs.t + CHECK_EVERY_S;
+            let h = Horizon {
+                length_s: CHECK_STEPS_S[CHECK_STEPS_S.len() - 1],
+                dt: 1.0,
+            };
+            if let Some(p) = self.model_prediction(&h) {
+                let points = CHECK_STEPS_S
+                    .iter()
+                    .map(|&dt| (p.t[0] + dt, p.speed_at(p.t[0] + dt)))
+                    .collect();
+                push_capped(
+                    &mut self.checks,
+                    Check {
+                        v_const: p.v[0],
+                        points,
+                        next: 0,
+                    },
+                    CHECK_STEPS_S.len() + 2,
+                );
+            }
+        }
     }
 
     fn predict(&self, horizon: &Horizon) -> Trajectory {
         let Some((t0, s0, v0)) = self.current_speed() else {
             return Trajectory::default();
         };
-        let fallback = || {
+        let model = if self.is_trained() {
+            self.model_prediction(horizon)
+        } else {
+            None
+        };
+        model.unwrap_or_else(|| {
             ConstantSpeed::from_observation(
                 &Observation {
                     t: t0,
@@ -1007,46 +1238,7 @@ impl Predictor for SwitchedGreybox {
                 },
                 horizon,
             )
-        };
-        let Some(m) = self.model.filter(|_| self.is_trained()) else {
-            return fallback();
-        };
-        // Far below the set speed the leader is not cruising (traffic, stops): keep it simple.
-        if v0 < 0.4 * m.v_cc {
-            return fallback();
-        }
-        let length = horizon.length_s * m.v_dhsc.max(v0) + 100.0;
-        let (pos, vel) = self.simulate(&m, s0, v0, length);
-        // Times by integrating the predicted speed (constant acceleration per step).
-        let mut times = Vec::with_capacity(pos.len());
-        let mut t = t0;
-        times.push(t);
-        for i in 1..pos.len() {
-            t += 2.0 * (pos[i] - pos[i - 1]) / (vel[i] + vel[i - 1]);
-            times.push(t);
-        }
-        let n = horizon.points();
-        let mut out = Trajectory {
-            t: Vec::with_capacity(n),
-            s: Vec::with_capacity(n),
-            v: Vec::with_capacity(n),
-        };
-        let mut j = 0;
-        for k in 0..n {
-            let tk = t0 + k as f64 * horizon.dt;
-            while j + 2 < times.len() && times[j + 1] < tk {
-                j += 1;
-            }
-            let (ta, tb) = (times[j], times[j + 1]);
-            let (va, vb) = (vel[j], vel[j + 1]);
-            let tau = (tk - ta).clamp(0.0, tb - ta);
-            // Constant acceleration within the step.
-            let acc = (vb - va) / (tb - ta).max(1e-9);
-            out.t.push(tk);
-            out.v.push(va + acc * tau);
-            out.s.push(pos[j] + va * tau + 0.5 * acc * tau * tau);
-        }
-        out
+        })
     }
 
     fn is_trained(&self) -> bool {
@@ -1054,7 +1246,11 @@ impl Predictor for SwitchedGreybox {
             (Some(a), Some(b)) => b.t - a >= self.config.min_observed_s,
             _ => false,
         };
-        observed && self.model.is_some_and(|m| m.coast.is_some())
+        let v = &self.validation;
+        // Trusted only once its own matured predictions beat constant speed (self-validation).
+        observed
+            && self.model.is_some_and(|m| m.coast.is_some())
+            && (v.weight < VALIDATION_MIN_WEIGHT || v.sse_model <= v.sse_constant)
     }
 
     fn estimates(&self) -> Estimates {
