@@ -9,7 +9,7 @@ use serde::Serialize;
 
 use crate::control::ControllerKind;
 use crate::follow::{FollowerController, FollowerInput};
-use crate::mpc::MpcFollower;
+use crate::mpc::{FallbackReason, MpcFollower};
 use crate::predict::{ConstantSpeed, PerfectInformation, Predictor, Trajectory};
 use crate::report::plot::{line_panels, Panel, Series};
 use crate::report::{ensure_dir, write_json};
@@ -51,6 +51,8 @@ struct Recorder<'a> {
     sq_error: f64,
     points: usize,
     solve_ms: Vec<f64>,
+    /// Per control step: time and the reason the safety law drove (None: the QP plan).
+    fallbacks: Vec<(f64, Option<FallbackReason>)>,
 }
 
 impl<'a> Recorder<'a> {
@@ -80,6 +82,7 @@ impl FollowerController for Recorder<'_> {
             let p = self.inner.leader_prediction().clone();
             self.record(&p);
         }
+        self.fallbacks.push((input.t, self.inner.status().fallback));
         cmd
     }
 }
@@ -105,6 +108,12 @@ pub struct ModeResult {
     /// (fuel_constant - fuel_mode) / fuel_constant.
     pub fuel_saving_vs_constant: f64,
     pub distance_m: f64,
+    /// Control steps driven by the safety law instead of the QP plan, and the total.
+    pub fallback_steps: usize,
+    pub control_steps: usize,
+    /// Per control step: time and why the safety law drove (None: the QP plan).
+    #[serde(skip)]
+    pub fallback_log: Vec<(f64, Option<FallbackReason>)>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -139,7 +148,7 @@ impl CompareReport {
             self.safe_gap_m
         );
         println!(
-            "{:<10} {:<16} {:>9} {:>8} {:>11} {:>10} {:>8} {:>8} {:>5} {:>9} {:>9} {:>8}",
+            "{:<10} {:<16} {:>9} {:>8} {:>11} {:>10} {:>8} {:>8} {:>5} {:>9} {:>9} {:>8} {:>8}",
             "mode",
             "predictor",
             "fuel kg",
@@ -151,11 +160,12 @@ impl CompareReport {
             "coll",
             "pred RMSE",
             "solve ms",
-            "saving"
+            "saving",
+            "fallback"
         );
         for r in &self.modes {
             println!(
-                "{:<10} {:<16} {:>9.3} {:>8.2} {:>11.2} {:>10.2} {:>8.2} {:>8.2} {:>5} {:>9.3} {:>9.2} {:>7.2}%",
+                "{:<10} {:<16} {:>9.3} {:>8.2} {:>11.2} {:>10.2} {:>8.2} {:>8.2} {:>5} {:>9.3} {:>9.2} {:>7.2}% {:>8}",
                 r.mode.as_str(),
                 r.predictor,
                 r.fuel_kg,
@@ -167,7 +177,8 @@ impl CompareReport {
                 r.collisions,
                 r.prediction_rmse_mps,
                 r.mpc_solve_ms_median,
-                100.0 * r.fuel_saving_vs_constant
+                100.0 * r.fuel_saving_vs_constant,
+                r.fallback_steps
             );
         }
         println!(
@@ -219,6 +230,7 @@ pub fn run_mode(
         sq_error: 0.0,
         points: 0,
         solve_ms: Vec::new(),
+        fallbacks: Vec::new(),
     };
     let run = follower_run(sc, leader, &mut rec);
     let mut ms = rec.solve_ms.clone();
@@ -239,6 +251,9 @@ pub fn run_mode(
         mpc_solve_ms_p99: percentile(&ms, 0.99),
         fuel_saving_vs_constant: 0.0,
         distance_m: t.totals.distance_m,
+        fallback_steps: rec.fallbacks.iter().filter(|f| f.1.is_some()).count(),
+        control_steps: rec.fallbacks.len(),
+        fallback_log: rec.fallbacks,
     };
     Ok((result, run))
 }
@@ -286,7 +301,74 @@ pub fn run(scenario_path: &Path, out: &Path) -> anyhow::Result<CompareReport> {
     ensure_dir(out)?;
     write_json(&out.join("compare.json"), &report)?;
     write_plots(out, &sc, &leader, &report, &runs)?;
+    write_timeseries(&out.join("compare_timeseries.csv"), &leader, &report, &runs)?;
     Ok(report)
+}
+
+/// One row per second: the leader, and per mode the follower's speed, true gap and what drove it.
+fn write_timeseries(
+    path: &Path,
+    leader: &LeaderRun,
+    report: &CompareReport,
+    runs: &[FollowerRun],
+) -> anyhow::Result<()> {
+    let mut w =
+        csv::Writer::from_path(path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    let mut header = vec![
+        "t_s".to_string(),
+        "leader_s_m".into(),
+        "leader_v_mps".into(),
+        "grade".into(),
+    ];
+    for r in &report.modes {
+        let m = r.mode.as_str();
+        header.extend([
+            format!("{m}_v_mps"),
+            format!("{m}_gap_m"),
+            format!("{m}_traction_kn"),
+            format!("{m}_brake_kn"),
+            format!("{m}_driver"),
+        ]);
+    }
+    w.write_record(&header)?;
+    let dt = leader.samples.get(1).map(|s| s.t).unwrap_or(1.0);
+    let every = ((1.0 / dt).round() as usize).max(1);
+    for (k, lead) in leader.samples.iter().enumerate().step_by(every) {
+        let mut row = vec![
+            format!("{:.1}", lead.t),
+            format!("{:.2}", lead.s),
+            format!("{:.3}", lead.v),
+            format!("{:.4}", lead.grade),
+        ];
+        for (r, run) in report.modes.iter().zip(runs) {
+            let Some(f) = run.samples.get(k) else {
+                row.extend(std::iter::repeat_n(String::new(), 5));
+                continue;
+            };
+            // The control step in force at this sample.
+            let i = r.fallback_log.partition_point(|&(t, _)| t <= lead.t + 1e-9);
+            let driver = match i.checked_sub(1).and_then(|i| r.fallback_log[i].1) {
+                None => "qp".to_string(),
+                Some(reason) => serde_json::to_value(reason)
+                    .ok()
+                    .and_then(|v| v.as_str().map(str::to_string))
+                    .unwrap_or_default(),
+            };
+            row.extend([
+                format!("{:.3}", f.own.v),
+                format!("{:.2}", f.gap_m),
+                format!("{:.2}", f.own.traction_force_n / 1000.0),
+                format!(
+                    "{:.2}",
+                    (f.own.retarder_force_n + f.own.service_brake_force_n) / 1000.0
+                ),
+                driver,
+            ]);
+        }
+        w.write_record(&row)?;
+    }
+    w.flush()?;
+    Ok(())
 }
 
 fn write_plots(

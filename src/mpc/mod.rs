@@ -13,7 +13,10 @@
 //! when the QP fails or is infeasible, or when the leader has been out of sight longer than
 //! `dropout_hold_s`. During a shorter dropout the last prediction is propagated in time, and the
 //! QP's minimum-gap constraint guards against the leader braking at `dropout_leader_decel_mps2`
-//! since it was last seen. Nothing here panics; every failure is a readable [`MpcStatus`].
+//! since it was last seen. With the radar on, that constraint holds over the first
+//! `robust_horizon_s` against a leader slowing as a coasting truck on the grade ahead, harder
+//! than any prediction (see `robust_bound`), so prediction errors do not eat the safe distance.
+//! Nothing here panics; every failure is a readable [`MpcStatus`].
 
 pub mod qp;
 
@@ -56,6 +59,13 @@ pub struct MpcConfig {
     pub dropout_hold_s: f64,
     /// Leader deceleration guarded against while the radar is blind [m/s^2] (0: trust the prediction).
     pub dropout_leader_decel_mps2: f64,
+    /// Over this first part of the horizon [s] the minimum-gap constraint holds against a
+    /// leader that may decelerate harder than predicted: as a truck coasting in gear (engine
+    /// drag, no traction) on the grade ahead, and at least at `robust_min_decel_mps2`. After it
+    /// the bound follows the prediction shifted by the position lost so far. 0: trust the
+    /// prediction. The economic cost always uses the prediction.
+    pub robust_horizon_s: f64,
+    pub robust_min_decel_mps2: f64,
     /// Deceleration when the target is lost for longer than the hold at close range [m/s^2].
     pub lost_target_decel_mps2: f64,
     /// A target last seen farther than this [m] was lost by range (the follower fell behind),
@@ -85,12 +95,14 @@ impl Default for MpcConfig {
             horizon_s: 150.0,
             dt_s: 1.0,
             fine_horizon_s: 20.0,
-            coarse_dt_s: 4.0,
+            coarse_dt_s: 3.0,
             solve_interval_s: 1.0,
             v_max_mps: 25.0,
             weights: MpcWeights::default(),
             dropout_hold_s: 8.0,
             dropout_leader_decel_mps2: 3.0,
+            robust_horizon_s: 4.0,
+            robust_min_decel_mps2: 0.3,
             lost_target_decel_mps2: 0.5,
             lost_far_gap_m: 100.0,
             emergency_trigger_decel_mps2: 2.0,
@@ -107,8 +119,10 @@ impl Default for MpcConfig {
 impl MpcConfig {
     /// The plain formulation: 150 uniform steps of 1 s at clarabel's default tolerance (1e-8).
     /// The default config is the structure-exploiting variant: 1 s steps over the first 20 s
-    /// (where the applied input and the safety constraint live), 4 s steps after (hills and the
-    /// leader's slow speed changes), 53 steps in all, solved to 1e-6.
+    /// (where the applied input and the safety constraint live), 3 s steps after (hills and the
+    /// leader's slow speed changes), 64 steps in all, solved to 1e-6. (With 4 s steps, 53 in
+    /// all, closed-loop fuel on the hilly test road drifted 0.14 % from the full resolution once
+    /// the robust safety bound and the fading gap trust were in; 3 s steps keep it within 0.04 %.)
     pub fn full_resolution() -> MpcConfig {
         MpcConfig {
             fine_horizon_s: 150.0,
@@ -152,6 +166,8 @@ impl MpcConfig {
             ("fine_horizon_s", self.fine_horizon_s),
             ("dropout_hold_s", self.dropout_hold_s),
             ("dropout_leader_decel_mps2", self.dropout_leader_decel_mps2),
+            ("robust_horizon_s", self.robust_horizon_s),
+            ("robust_min_decel_mps2", self.robust_min_decel_mps2),
             ("lost_target_decel_mps2", self.lost_target_decel_mps2),
             ("lost_far_gap_m", self.lost_far_gap_m),
             (
@@ -189,6 +205,7 @@ impl MpcConfig {
             ("slack_quad", w.slack_quad),
             ("terminal_speed", w.terminal_speed),
             ("terminal_gap", w.terminal_gap),
+            ("gap_trust_s", w.gap_trust_s),
         ];
         for (name, v) in weights {
             if !(v.is_finite() && v >= 0.0) {
@@ -305,6 +322,8 @@ pub struct MpcFollower {
     config: MpcConfig,
     predictor: Box<dyn Predictor>,
     road: Arc<Road>,
+    /// The leader is assumed to be a truck like the follower (for the robust safety bound).
+    leader_model: TruckParams,
     qp: MpcQp,
     horizon: Horizon,
     last_seen: Option<Sighting>,
@@ -348,6 +367,7 @@ impl MpcFollower {
         };
         MpcFollower {
             qp: MpcQp::new(grid, settings, params.clone()),
+            leader_model: params.clone(),
             config,
             predictor,
             road,
@@ -529,6 +549,37 @@ impl MpcFollower {
         )
     }
 
+    /// Lowers the safety bound to a leader that, over the first `robust_horizon_s`, decelerates
+    /// as a truck coasting in gear on the grade at its position (at least at
+    /// `robust_min_decel_mps2`, never accelerating), then drives as predicted from where that
+    /// left it. Between solves (1 s) the follower can brake far harder than a coasting truck
+    /// slows, so guarding the first seconds is enough to keep the gap when the prediction errs.
+    fn robust_bound(&self, rear_now: f64, v_now: f64, dt: f64, pred: &[f64], safe: &mut [f64]) {
+        let c = &self.config;
+        if c.robust_horizon_s <= 0.0 || pred.is_empty() {
+            return;
+        }
+        let p = &self.leader_model;
+        let (mut s, mut v) = (rear_now, v_now.max(0.0));
+        let mut deficit = 0.0;
+        for k in 0..safe.len() {
+            let tk = k as f64 * dt;
+            if tk <= c.robust_horizon_s + 1e-9 {
+                deficit = (pred[k] - s).max(deficit);
+                // Euler on speed, trapezoid on position, in the gear a shift strategy picks.
+                let gear = p.shift.initial_gear(p, v);
+                let drag = (-p.k_e(gear) * p.coast_torque(v, gear)).max(0.0);
+                let alpha = self.road.angle(s + self.config.leader_length_m);
+                let a_coast = -(p.resistance(v, alpha) + drag) / p.m_tot(gear);
+                let a = a_coast.min(-c.robust_min_decel_mps2);
+                let v_next = (v + a * dt).max(0.0);
+                s += 0.5 * (v + v_next) * dt;
+                v = v_next;
+            }
+            safe[k] = safe[k].min(pred[k] - deficit);
+        }
+    }
+
     fn build_instance(&mut self, input: &FollowerInput, truck: &Truck) -> Option<QpInstance> {
         let traj = self.predictor.predict(&self.horizon);
         if traj.is_empty()
@@ -576,6 +627,15 @@ impl MpcFollower {
                 rear
             };
             leader_safe_s.push(safe);
+        }
+        if present && !braking {
+            self.robust_bound(
+                rear_now,
+                v_lead_now,
+                sample_dt,
+                &leader_rear_s,
+                &mut leader_safe_s,
+            );
         }
         self.prediction = Trajectory {
             t: tau.iter().map(|x| t + x).collect(),

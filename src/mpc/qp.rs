@@ -33,7 +33,8 @@
 //! - fuel: traction work `w_fuel h Fp vbar` (linear in `Fp`; the fuel map is close to
 //!   proportional to work at the operating points a truck cruises at);
 //! - braking: `w_brake h B vbar` (dissipated work) plus a small quadratic term;
-//! - gap: `w_gap h (gap - d_des)^2 = w_gap h z^2`;
+//! - gap: `w_gap h trust(tau) (gap - d_des)^2 = w_gap h trust z^2`, with the trust in the leader
+//!   prediction `1 / (1 + tau / gap_trust_s)` fading over the horizon;
 //! - smoothness of the net force `u = Fp - B`: `w_smooth (u_k - u_{k-1})^2 / h`, the first
 //!   term against the force applied last;
 //! - slack: `w_slack_lin h e + w_slack_quad h e^2`;
@@ -84,12 +85,19 @@ pub struct MpcWeights {
     pub smooth: f64,
     /// Tiny quadratic on traction [kJ / (kN^2 s)] for a unique optimum.
     pub regularisation: f64,
-    /// Minimum-gap slack, linear [kJ / (m s)] and quadratic [kJ / (m^2 s)]: far above any fuel gain.
+    /// Minimum-gap slack, linear [kJ / (m s)] and quadratic [kJ / (m^2 s)]: far above any fuel
+    /// gain and above the gap cost of falling far behind a leader the prediction has climbing
+    /// faster than a truck can (at 1e3 the QP planned through the safe gap to stay close to such
+    /// a leader later; at 1e5 a metre of slack costs more than braking from 80 to 60 km/h).
     pub slack_lin: f64,
     pub slack_quad: f64,
     /// End of the horizon: speed error to the predicted leader [kJ / (m/s)^2] and gap error [kJ / m^2].
     pub terminal_speed: f64,
     pub terminal_gap: f64,
+    /// Trust in the leader prediction fades over the horizon: the gap weight at time `tau` is
+    /// `gap / (1 + tau / gap_trust_s)` (the terminal gap weight likewise at the horizon end).
+    /// A predicted position far ahead is uncertain and will be re-planned anyway. 0: no fading.
+    pub gap_trust_s: f64,
 }
 
 impl Default for MpcWeights {
@@ -101,10 +109,11 @@ impl Default for MpcWeights {
             gap: 0.5,
             smooth: 0.5,
             regularisation: 1e-3,
-            slack_lin: 1e3,
+            slack_lin: 1e5,
             slack_quad: 1e2,
             terminal_speed: 50.0,
             terminal_gap: 5.0,
+            gap_trust_s: 10.0,
         }
     }
 }
@@ -558,10 +567,15 @@ impl MpcQp {
             q[x(k, BR)] += w.brake * h * sg.vbar;
             p.push_sym(x(k, FP), x(k, FP), 2.0 * w.regularisation * h);
             p.push_sym(x(k, BR), x(k, BR), 2.0 * w.brake_quad * h);
-            let mut wg = w.gap * h;
+            let trust = if w.gap_trust_s > 0.0 {
+                1.0 / (1.0 + (g.tau[k] + 0.5 * h) / w.gap_trust_s)
+            } else {
+                1.0
+            };
+            let mut wg = w.gap * h * trust;
             let mut wv = 0.0;
             if k + 1 == n {
-                wg += w.terminal_gap;
+                wg += w.terminal_gap * trust;
                 wv = w.terminal_speed;
             }
             p.push_sym(x(k, Z), x(k, Z), 2.0 * wg);
