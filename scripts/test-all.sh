@@ -10,10 +10,9 @@ export PATH="$PWD/.venv/bin:$PATH"
 
 cargo fmt --all --check
 cargo clippy --workspace --all-targets -- -D warnings
-cargo test --workspace
-if [ -d xtask ] && grep -q '"fmu"' xtask/src/main.rs 2>/dev/null; then
-  cargo run -q -p xtask -- fmu
-fi
-if compgen -G "tests/python/test_*.py" >/dev/null; then
-  .venv/bin/pytest -q tests/python
-fi
+# Release: the FMU packaging below builds the same release artifacts, so the tests reuse them
+# instead of compiling the workspace a second time.
+cargo test --release --workspace
+# The packed FMUs in target/fmu/ are what the Python harnesses (fmpy, libcosim, SUMO) load.
+cargo run -q -p xtask -- fmu
+.venv/bin/pytest -q tests/python
