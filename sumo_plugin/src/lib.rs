@@ -4,8 +4,10 @@
 //! - [`sumo`]: safe wrapper over the C shim (csrc/) around libsumo;
 //! - [`route`]: route position and the slope map from the network's 3D lane shapes;
 //! - [`config`]: the scenario file (which vTypes are controlled and how);
-//! - [`plugin`]: the co-simulation loop and its per-truck results.
+//! - [`plugin`]: the co-simulation loop and its per-truck results;
+//! - [`bench`]: the many-truck benchmark on the long-haul network.
 
+pub mod bench;
 pub mod config;
 mod ffi;
 pub mod plugin;

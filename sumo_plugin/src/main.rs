@@ -1,13 +1,16 @@
 //! `leadpredict-sumo run CONFIG --out DIR`: runs a SUMO scenario with leadpredict-driven trucks and
 //! writes summary.json, trucks.csv and SUMO's collision output into DIR.
+//! `leadpredict-sumo bench --trucks N --hours H`: N controlled trucks among cars on the 108 km
+//! long-haul network; prints wall time, real-time factor and where the time went.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
+use leadpredict_sumo::bench::{self, BenchSpec};
 use leadpredict_sumo::config::Config;
-use leadpredict_sumo::plugin::{write_outputs, Runner};
+use leadpredict_sumo::plugin::{write_outputs, RunSummary, Runner};
 
 #[derive(Parser)]
 #[command(
@@ -37,6 +40,86 @@ enum Cmd {
         #[arg(long)]
         trace: bool,
     },
+    /// Benchmark: N controlled trucks (platoons of 2-4: CC/LACC leaders, predictor + MPC
+    /// followers) plus cars on the 108 km long-haul network.
+    Bench {
+        #[arg(long, default_value_t = 100)]
+        trucks: usize,
+        /// Simulated time [h].
+        #[arg(long, default_value_t = 1.0)]
+        hours: f64,
+        /// Where the generated routes, sumocfg, scenario and results go (default: a temporary
+        /// directory, removed afterwards).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[arg(long, default_value_t = 900)]
+        cars_per_hour: u32,
+        /// Uncontrolled SUMO trucks per hour.
+        #[arg(long, default_value_t = 90)]
+        sumo_trucks_per_hour: u32,
+        /// Predictor of the MPC followers.
+        #[arg(long, default_value = "auto")]
+        predictor: String,
+        /// Worker threads for the trucks' controllers (default: one per core).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
+}
+
+fn print_bench(s: &RunSummary) {
+    let t = &s.timing;
+    let followers = s.trucks.iter().filter(|t| t.controller == "mpc").count();
+    let ms = |x: Option<f64>| x.map_or("-".into(), |v| format!("{v:.2} ms"));
+    let share = |x: f64| 100.0 * x / s.wall_time_s;
+    let other = s.wall_time_s - t.sumo_start_s - t.sumo_step_s - t.sumo_io_s - t.controllers_s;
+    println!(
+        "{} controlled trucks ({followers} predictor + MPC followers), {:.0} s simulated, {} SUMO steps",
+        s.controlled_trucks, s.sim_time_s, s.steps
+    );
+    println!(
+        "wall time {:.1} s, real-time factor {:.1}x, {} worker threads",
+        s.wall_time_s, s.real_time_factor, t.threads
+    );
+    println!(
+        "MPC: {} QP solves, wall median {} (p99 {}); CPU of a control step with a solve: median {} (p99 {})",
+        t.mpc_solves,
+        ms(t.mpc_solve_ms_median),
+        ms(t.mpc_solve_ms_p99),
+        ms(t.mpc_solve_step_cpu_ms_median),
+        ms(t.mpc_solve_step_cpu_ms_p99)
+    );
+    println!(
+        "time split (wall): SUMO steps {:.1} s ({:.0} %), SUMO reads/writes {:.1} s ({:.0} %), \
+         controllers {:.1} s ({:.0} %), start {:.1} s, other {:.1} s",
+        t.sumo_step_s,
+        share(t.sumo_step_s),
+        t.sumo_io_s,
+        share(t.sumo_io_s),
+        t.controllers_s,
+        share(t.controllers_s),
+        t.sumo_start_s,
+        other
+    );
+    let cpu_total = t.sumo_step_cpu_s + t.sumo_io_cpu_s + t.controllers_cpu_s;
+    let cpu_share = |x: f64| 100.0 * x / cpu_total;
+    println!(
+        "time split (CPU): SUMO steps {:.1} s ({:.0} %), SUMO reads/writes {:.1} s ({:.0} %), \
+         controllers {:.1} s ({:.0} %; {:.0} us per truck step)",
+        t.sumo_step_cpu_s,
+        cpu_share(t.sumo_step_cpu_s),
+        t.sumo_io_cpu_s,
+        cpu_share(t.sumo_io_cpu_s),
+        t.controllers_cpu_s,
+        cpu_share(t.controllers_cpu_s),
+        1e6 * t.controllers_cpu_s / t.truck_steps.max(1) as f64,
+    );
+    println!(
+        "on {} cores of its own (CPU times, perfect balance): {:.1} s wall, {:.1}x real time",
+        t.threads,
+        t.uncontended_wall_s,
+        s.sim_time_s / t.uncontended_wall_s
+    );
+    println!("collisions: {}", s.collisions.len());
 }
 
 fn run() -> anyhow::Result<()> {
@@ -95,6 +178,45 @@ fn run() -> anyhow::Result<()> {
                 );
             }
             println!("wrote {}", out.display());
+            Ok(())
+        }
+        Cmd::Bench {
+            trucks,
+            hours,
+            out,
+            cars_per_hour,
+            sumo_trucks_per_hour,
+            predictor,
+            threads,
+        } => {
+            if let Some(n) = threads {
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(n)
+                    .build_global()
+                    .context("cannot set up the worker threads")?;
+            }
+            let spec = BenchSpec {
+                cars_per_hour,
+                sumo_trucks_per_hour,
+                predictor,
+                ..BenchSpec::new(trucks, hours)
+            };
+            let temp = match out {
+                Some(_) => None,
+                None => Some(tempfile::tempdir().context("cannot create a temporary directory")?),
+            };
+            let dir = out.unwrap_or_else(|| temp.as_ref().expect("made above").path().into());
+            let summary = bench::run(&spec, &dir)?;
+            write_outputs(&summary, &dir)?;
+            print_bench(&summary);
+            if temp.is_none() {
+                println!("wrote {}", dir.display());
+            }
+            anyhow::ensure!(
+                summary.collisions.is_empty(),
+                "SUMO reported collisions: {:?}",
+                summary.collisions
+            );
             Ok(())
         }
     }

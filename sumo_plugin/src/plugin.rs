@@ -187,9 +187,10 @@ pub struct MpcBrain {
     params: TruckParams,
     follower: Option<MpcFollower>,
     cruise: Box<dyn TargetController>,
-    solves: usize,
-    solve_ms_sum: f64,
-    solve_ms_max: f64,
+    /// Wall time of every QP solve of every follower this truck had [ms].
+    solve_times_ms: Vec<f64>,
+    /// CPU time of every control step that solved the QP (predictor, QP, command) [ms].
+    solve_step_cpu_ms: Vec<f64>,
     fallback_steps: u32,
     trained_s: f64,
 }
@@ -211,9 +212,8 @@ impl MpcBrain {
             params,
             follower: None,
             cruise: control::make(ControllerKind::Cc, cruise),
-            solves: 0,
-            solve_ms_sum: 0.0,
-            solve_ms_max: 0.0,
+            solve_times_ms: Vec::new(),
+            solve_step_cpu_ms: Vec::new(),
             fallback_steps: 0,
             trained_s: 0.0,
         })
@@ -235,10 +235,7 @@ impl MpcBrain {
 
     fn fold_solve_times(&mut self) {
         if let Some(f) = &self.follower {
-            let times = f.solve_times_ms();
-            self.solves += times.len();
-            self.solve_ms_sum += times.iter().sum::<f64>();
-            self.solve_ms_max = times.iter().copied().fold(self.solve_ms_max, f64::max);
+            self.solve_times_ms.extend_from_slice(f.solve_times_ms());
         }
     }
 
@@ -249,7 +246,12 @@ impl MpcBrain {
     fn command(&mut self, input: &FollowerInput, truck: &Truck, road: &Road, dt: f64) -> Command {
         match &mut self.follower {
             Some(f) => {
+                let (solves_before, cpu_before) = (f.solve_times_ms().len(), thread_cpu_s());
                 let cmd = f.command(input, truck, road, dt);
+                if f.solve_times_ms().len() > solves_before {
+                    self.solve_step_cpu_ms
+                        .push(1e3 * (thread_cpu_s() - cpu_before));
+                }
                 if f.status().fallback.is_some() {
                     self.fallback_steps += 1;
                 }
@@ -349,7 +351,65 @@ pub struct RunSummary {
     pub real_time_factor: f64,
     pub controlled_trucks: usize,
     pub collisions: Vec<CollisionRecord>,
+    pub timing: Timing,
     pub trucks: Vec<TruckSummary>,
+}
+
+/// Where the time of a run went [s], and the MPC solve times. `*_cpu_s` are thread CPU times:
+/// on a machine shared with other work, wall times include waiting for a core.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Timing {
+    /// Loading the network and routes (`Simulation.load`).
+    pub sumo_start_s: f64,
+    /// SUMO's own simulation steps (its car-following, lane changes, insertion, collisions).
+    pub sumo_step_s: f64,
+    pub sumo_step_cpu_s: f64,
+    /// Reading the controlled trucks from SUMO, pushing their speeds, departures and arrivals.
+    pub sumo_io_s: f64,
+    pub sumo_io_cpu_s: f64,
+    /// Controllers and truck models: wall time of the parallel section.
+    pub controllers_s: f64,
+    /// CPU time of the controllers and truck models summed over trucks.
+    pub controllers_cpu_s: f64,
+    /// The run's wall time on `threads` cores of its own: the serial part (start, SUMO) plus the
+    /// controllers' CPU time shared over the threads (perfect balance; a lower bound).
+    pub uncontended_wall_s: f64,
+    /// Worker threads of the parallel section.
+    pub threads: usize,
+    /// Controlled-truck steps (one truck, one SUMO step).
+    pub truck_steps: u64,
+    /// QP solves of all MPC followers and the median / 99th percentile of their wall time [ms].
+    pub mpc_solves: usize,
+    pub mpc_solve_ms_median: Option<f64>,
+    pub mpc_solve_ms_p99: Option<f64>,
+    /// CPU time of an MPC control step with a QP solve (predictor, QP, command) [ms].
+    pub mpc_solve_step_cpu_ms_median: Option<f64>,
+    pub mpc_solve_step_cpu_ms_p99: Option<f64>,
+}
+
+/// CPU time of the calling thread [s].
+pub fn thread_cpu_s() -> f64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: valid out pointer; CLOCK_THREAD_CPUTIME_ID exists on Linux.
+    let status = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    if status != 0 {
+        return f64::NAN;
+    }
+    ts.tv_sec as f64 + 1e-9 * ts.tv_nsec as f64
+}
+
+/// The `q` quantile (0..=1) of `values`, nearest rank; None when empty.
+pub fn quantile(values: &[f64], q: f64) -> Option<f64> {
+    if values.is_empty() {
+        return None;
+    }
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    let rank = ((q * v.len() as f64).ceil() as usize).clamp(1, v.len());
+    Some(v[rank - 1])
 }
 
 struct Controlled {
@@ -384,6 +444,8 @@ struct Controlled {
     fuel_sumo_g: f64,
     overrides: u32,
     interventions: u32,
+    /// CPU time spent in this truck's controller and model [s].
+    busy_s: f64,
 }
 
 /// What the controller of one truck sees this step.
@@ -401,6 +463,7 @@ impl Controlled {
         let Some(StepInput { t, radar, gps }) = self.step_input.take() else {
             return;
         };
+        let started = thread_cpu_s();
         if t + 1e-9 >= self.next_control_t {
             self.next_control_t += control_period_s;
             let input = FollowerInput { t, gps, radar };
@@ -432,19 +495,32 @@ impl Controlled {
             self.cmd = cmd;
         }
         self.report = Some(self.truck.step(&self.road, &self.cmd, dt));
+        self.busy_s += thread_cpu_s() - started;
     }
 
-    fn summary(&mut self, id: &str, end_s: f64, arrived: bool) -> TruckSummary {
+    /// The truck's results; its QP solve times and solve-step CPU times are appended to
+    /// `solve_times_ms` and `solve_step_cpu_ms`.
+    fn summary(
+        &mut self,
+        id: &str,
+        end_s: f64,
+        arrived: bool,
+        solve_times_ms: &mut Vec<f64>,
+        solve_step_cpu_ms: &mut Vec<f64>,
+    ) -> TruckSummary {
         let (mpc_solves, mpc_solve_ms_mean, mpc_solve_ms_max, mpc_fallback_steps, trained_s) =
             match &mut self.brain {
                 Brain::Mpc(m) => {
                     m.fold_solve_times();
                     m.follower = None;
-                    let n = m.solves;
+                    let times = &m.solve_times_ms;
+                    let n = times.len();
+                    solve_times_ms.extend_from_slice(times);
+                    solve_step_cpu_ms.extend_from_slice(&m.solve_step_cpu_ms);
                     (
                         n,
-                        (n > 0).then(|| m.solve_ms_sum / n as f64),
-                        (n > 0).then_some(m.solve_ms_max),
+                        (n > 0).then(|| times.iter().sum::<f64>() / n as f64),
+                        (n > 0).then(|| times.iter().copied().fold(0.0, f64::max)),
                         m.fallback_steps,
                         Some(m.trained_s),
                     )
@@ -616,7 +692,17 @@ impl Runner {
         args.extend(cfg.sumo_args.iter().cloned());
         args.extend(self.extra_sumo_args.iter().cloned());
         let wall = Instant::now();
+        let mut timing = Timing {
+            threads: rayon::current_num_threads(),
+            ..Timing::default()
+        };
+        let cpu_at_start = thread_cpu_s();
         let mut sumo = Sumo::start(&args)?;
+        timing.sumo_start_s = wall.elapsed().as_secs_f64();
+        let sumo_start_cpu_s = thread_cpu_s() - cpu_at_start;
+        let mut solve_times_ms: Vec<f64> = Vec::new();
+        let mut solve_step_cpu_ms: Vec<f64> = Vec::new();
+        let mut busy_s = 0.0;
         cfg.check_types(&sumo.vehicle_type_ids()?)?;
         let dt = sumo.delta_t()?;
         let end_s = cfg.end_s.unwrap_or(f64::INFINITY);
@@ -636,13 +722,18 @@ impl Runner {
         };
 
         while sumo.min_expected()? > 0 && t < end_s {
+            let (step_started, step_cpu) = (Instant::now(), thread_cpu_s());
             sumo.step()?;
+            let (io_started, io_cpu) = (Instant::now(), thread_cpu_s());
+            timing.sumo_step_s += (io_started - step_started).as_secs_f64();
+            timing.sumo_step_cpu_s += io_cpu - step_cpu;
             steps += 1;
             t = sumo.time()?;
 
             for id in sumo.arrived()? {
                 if let Some(mut c) = active.remove(&id) {
-                    done.push(c.summary(&id, t, true));
+                    busy_s += c.busy_s;
+                    done.push(c.summary(&id, t, true, &mut solve_times_ms, &mut solve_step_cpu_ms));
                 }
             }
             let colliding = sumo.colliding()?;
@@ -711,6 +802,7 @@ impl Runner {
                         fuel_sumo_g: 0.0,
                         overrides: 0,
                         interventions: 0,
+                        busy_s: 0.0,
                     },
                 );
             }
@@ -793,9 +885,15 @@ impl Runner {
 
             // Controllers and truck models: independent per truck.
             let period = cfg.control_period_s;
+            let controllers_started = Instant::now();
+            timing.sumo_io_s += (controllers_started - io_started).as_secs_f64();
+            timing.sumo_io_cpu_s += thread_cpu_s() - io_cpu;
             active
                 .par_iter_mut()
                 .for_each(|(_, c)| c.advance(period, dt));
+            let (push_started, push_cpu) = (Instant::now(), thread_cpu_s());
+            timing.controllers_s += (push_started - controllers_started).as_secs_f64();
+            timing.truck_steps += active.len() as u64;
 
             // Push the model speeds to SUMO.
             for ((id, c), (v_sumo, truth, fuel_sumo_gps)) in active.iter_mut().zip(truths) {
@@ -824,10 +922,23 @@ impl Runner {
                 sumo.set_speed(id, c.truck.v)?;
                 c.asked_speed = Some(c.truck.v);
             }
+            timing.sumo_io_s += push_started.elapsed().as_secs_f64();
+            timing.sumo_io_cpu_s += thread_cpu_s() - push_cpu;
         }
         for (id, c) in active.iter_mut() {
-            done.push(c.summary(id, t, false));
+            busy_s += c.busy_s;
+            done.push(c.summary(id, t, false, &mut solve_times_ms, &mut solve_step_cpu_ms));
         }
+        timing.controllers_cpu_s = busy_s;
+        timing.uncontended_wall_s = sumo_start_cpu_s
+            + timing.sumo_step_cpu_s
+            + timing.sumo_io_cpu_s
+            + busy_s / timing.threads.max(1) as f64;
+        timing.mpc_solves = solve_times_ms.len();
+        timing.mpc_solve_ms_median = quantile(&solve_times_ms, 0.5);
+        timing.mpc_solve_ms_p99 = quantile(&solve_times_ms, 0.99);
+        timing.mpc_solve_step_cpu_ms_median = quantile(&solve_step_cpu_ms, 0.5);
+        timing.mpc_solve_step_cpu_ms_p99 = quantile(&solve_step_cpu_ms, 0.99);
         done.sort_by(|a, b| a.id.cmp(&b.id));
         sumo.close()?;
         let wall_time_s = wall.elapsed().as_secs_f64();
@@ -849,6 +960,7 @@ impl Runner {
             },
             controlled_trucks: done.len(),
             collisions,
+            timing,
             trucks: done,
         })
     }
@@ -895,4 +1007,18 @@ pub fn write_outputs(summary: &RunSummary, dir: &Path) -> Result<(), RunError> {
     }
     w.flush().map_err(io(csv_path))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::quantile;
+
+    #[test]
+    fn quantile_is_nearest_rank() {
+        let v = [5.0, 1.0, 4.0, 2.0, 3.0];
+        assert_eq!(quantile(&v, 0.5), Some(3.0));
+        assert_eq!(quantile(&v, 0.99), Some(5.0));
+        assert_eq!(quantile(&v, 0.0), Some(1.0));
+        assert_eq!(quantile(&[], 0.5), None);
+    }
 }

@@ -248,3 +248,65 @@ fn hilly20_mpc_predictor_vs_constant() {
         .iter()
         .any(|t| t.predictor_trained_s.unwrap_or(0.0) > 0.0));
 }
+
+/// A short `bench` run: the generated scenario runs, every truck is accounted for, and the time
+/// split adds up.
+#[test]
+fn bench_short_run_accounts_for_trucks_and_time() {
+    use leadpredict_sumo::bench::{self, BenchSpec};
+    let _guard = lock();
+    let out = tempfile::tempdir().unwrap();
+    // 6 trucks = platoons of 3, 2 and 1 (bench::PLATOON_SIZES): 3 MPC followers.
+    let spec = BenchSpec {
+        cars_per_hour: 600,
+        ..BenchSpec::new(6, 0.05)
+    };
+    let summary = bench::run(&spec, out.path()).unwrap();
+    assert!(out.path().join("bench.rou.xml").is_file());
+    assert!(summary.collisions.is_empty(), "{:?}", summary.collisions);
+    assert!(
+        (summary.sim_time_s - 180.0).abs() < 1e-6,
+        "{}",
+        summary.sim_time_s
+    );
+    assert_eq!(summary.controlled_trucks, 6);
+    let followers: Vec<_> = summary
+        .trucks
+        .iter()
+        .filter(|t| t.controller == "mpc")
+        .collect();
+    assert_eq!(followers.len(), 3);
+    // One solve per second while a leader is in range (MpcConfig::solve_interval_s).
+    for f in &followers {
+        let driven = f.end_s - f.depart_s;
+        assert!(
+            f.mpc_solves as f64 > 0.8 * driven,
+            "{}: {} solves in {driven} s",
+            f.id,
+            f.mpc_solves
+        );
+    }
+    let t = &summary.timing;
+    assert_eq!(
+        t.mpc_solves,
+        followers.iter().map(|f| f.mpc_solves).sum::<usize>()
+    );
+    // Every truck present in a step is one truck step (departure steps included).
+    let expected_steps: f64 = summary
+        .trucks
+        .iter()
+        .map(|t| (t.end_s - t.depart_s) / 0.1 + 1.0)
+        .sum();
+    assert!(
+        (t.truck_steps as f64 - expected_steps).abs() <= 6.0,
+        "{} truck steps, expected {expected_steps}",
+        t.truck_steps
+    );
+    let parts = t.sumo_start_s + t.sumo_step_s + t.sumo_io_s + t.controllers_s;
+    assert!(parts <= summary.wall_time_s, "{t:?}");
+    assert!(
+        t.controllers_cpu_s > 0.0 && t.sumo_step_cpu_s > 0.0,
+        "{t:?}"
+    );
+    assert!(t.mpc_solve_ms_median.unwrap() <= t.mpc_solve_ms_p99.unwrap());
+}

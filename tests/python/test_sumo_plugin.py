@@ -5,11 +5,12 @@ The plugin binary is built with cargo (CARGO_TARGET_DIR is honoured).
 """
 
 import json
-import os
 import subprocess
 from pathlib import Path
 
 import pytest
+
+from conftest import target_dir
 
 REPO = Path(__file__).resolve().parents[2]
 SCENARIOS = REPO / "scenarios" / "sumo"
@@ -20,8 +21,7 @@ MIN_SAFE_GAP_M = 2.0
 @pytest.fixture(scope="session")
 def plugin_binary():
     subprocess.run(["cargo", "build", "--release", "-p", "leadpredict-sumo"], cwd=REPO, check=True)
-    target = Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target"))
-    binary = target / "release" / "leadpredict-sumo"
+    binary = target_dir() / "release" / "leadpredict-sumo"
     assert binary.is_file(), binary
     return binary
 
