@@ -241,9 +241,11 @@ fn hilly20_mpc_predictor_vs_constant() {
         "MPC followers: predictor {fp:.0} g, constant {fc:.0} g ({:+.2} %)",
         100.0 * (fp / fc - 1.0)
     );
-    // The predictor is trusted for only part of 20 km and a cut-in leader drives at SUMO's
-    // constant speed (where the baseline is exact); see tests/python/test_sumo_plugin.py.
-    assert!(fp < fc * 1.01, "predictor {fp} g vs constant {fc} g");
+    // Less fuel with the predictor, as the issue asks: both runs are deterministic (same routes
+    // and seed), so no tolerance for noise is needed. The margin is small because the predictor
+    // is trusted for only part of 20 km and a cut-in leader drives at SUMO's constant speed
+    // (where the baseline is exact).
+    assert!(fp < fc, "predictor {fp} g vs constant {fc} g");
     assert!(pred
         .iter()
         .any(|t| t.predictor_trained_s.unwrap_or(0.0) > 0.0));

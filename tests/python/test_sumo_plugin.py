@@ -73,12 +73,6 @@ def test_bad_config_names_file_and_field(plugin_binary, tmp_path):
 # brake at up to plugin::COMFORT_DECEL = 1.5 m/s^2.
 EMERGENCY_K_GAP = 0.2
 COMFORT_DECEL = 1.5
-# The fuel tolerance of predictor vs constant speed: on 20 km the learning predictor is trusted for
-# only about half the run (predictor_trained_s) and predicts constant speed before; where a car or
-# SUMO truck cuts in, the new leader drives at SUMO's constant speed and the baseline is the perfect
-# predictor. The runs also diverge in traffic (different cut-ins). 1 % covers that; a predictor
-# that made the follower waste fuel would exceed it.
-FUEL_TOLERANCE = 0.01
 
 
 def mpc_followers(binary, config, out):
@@ -116,6 +110,10 @@ def test_predictor_vs_constant_speed(plugin_binary, tmp_path):
           f"({100 * (fuel_pred / fuel_cs - 1):+.2f} %)")
     # Same routes to the end: distances agree to a truck length.
     assert abs(dist_pred - dist_cs) < 16.5 * len(pred)
-    assert fuel_pred < fuel_cs * (1 + FUEL_TOLERANCE), (fuel_pred, fuel_cs)
+    # Less fuel with the predictor, strictly: both runs are deterministic (same routes and seed).
+    # The margin is small: on 20 km the learning predictor is trusted for only about half the run
+    # and a car or SUMO truck that cuts in drives at SUMO's constant speed, where the baseline is
+    # the perfect predictor.
+    assert fuel_pred < fuel_cs, (fuel_pred, fuel_cs)
     # The predictor was trained for part of the run (else the two runs would be the same test).
     assert any(t["predictor_trained_s"] > 0 for t in pred)
