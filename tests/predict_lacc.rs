@@ -97,7 +97,6 @@ fn thesis_mode_beats_constant_speed() {
 }
 
 #[test]
-#[ignore = "not reached: thesis mode RMSE 0.67 m/s, NRMSE 0.20 on this leader (see report)"]
 fn thesis_mode_reaches_the_thesis_figures() {
     // Thesis section 5.3.8: RMSE 0.39 m/s, NRMSE 55 % on the Scania LACC simulation.
     let tm = &lacc_report().thesis_mode;

@@ -285,6 +285,10 @@ struct Lookahead<'a> {
     v_dhsc: f64,
 }
 
+/// How far above v_CC the coasting truck must get before the downhill counts as having lifted it
+/// [m/s].
+const LIFT_MARGIN: f64 = 0.1;
+
 impl Lookahead<'_> {
     /// Integrates v over distance with constant acceleration per step (v'^2 = v^2 + 2 a ds, exact
     /// for constant force over the step), the engine holding the policy's reference when it can,
@@ -317,7 +321,10 @@ impl Lookahead<'_> {
                     if x < after_m || coasting_done {
                         self.v_cc
                     } else {
-                        if v > self.v_cc {
+                        // "Lifted above v_CC" needs a clear rise: CC holds a truck a few cm/s
+                        // above v_CC on gentle downhills, and a coast starting there has not
+                        // been lifted yet.
+                        if v > self.v_cc + LIFT_MARGIN {
                             risen = true;
                         } else if risen {
                             coasting_done = true;

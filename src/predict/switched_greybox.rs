@@ -61,6 +61,9 @@ pub enum StartModel {
     Learned,
 }
 
+/// Samples of all speeds needed before their histogram mode stands in for v_CC.
+const ALL_SPEEDS_MIN_SAMPLES: f64 = 300.0;
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GreyboxConfig {
     pub start_model: StartModel,
@@ -435,15 +438,24 @@ impl SwitchedGreybox {
 
     // ---------------------------------------------------------------- estimation
 
+    /// The set speeds from the histograms; `None` until enough speeds have been seen.
     fn histogram_mode(&self) -> Option<(f64, f64)> {
-        let h = &self.histogram;
-        let total: f64 = h.iter().sum();
-        if total < 20.0 {
-            return None;
-        }
         // Smooth over the noise so that the mode is not a noise spike.
         let half = ((self.noise_std / HIST_BIN).round() as usize).clamp(1, 10);
-        let half_cc = ((self.noise_std / 21f64.sqrt() / HIST_BIN).round() as usize).clamp(1, 10);
+        let level_total: f64 = self.histogram.iter().sum();
+        let all_total: f64 = self.speed_histogram.iter().sum();
+        // Steady level-road speeds give the sharpest mode; on a hilly start they may be too few
+        // for a while, and then the mode of all speeds (section 5.3.1's histogram) stands in.
+        let (h, half_cc) = if level_total >= 20.0 {
+            (
+                &self.histogram,
+                ((self.noise_std / 21f64.sqrt() / HIST_BIN).round() as usize).clamp(1, 10),
+            )
+        } else if all_total >= ALL_SPEEDS_MIN_SAMPLES {
+            (&self.speed_histogram, half)
+        } else {
+            return None;
+        };
         let smooth: Vec<f64> = moving_average(h, half_cc);
         let floor_bin = (5.0 / HIST_BIN) as usize;
         let (mode, _) = smooth
@@ -588,6 +600,13 @@ impl SwitchedGreybox {
                 let dhsc_idx = (fit_start..=peak_idx)
                     .find(|&k| vs[k] > v_dhsc - band)
                     .unwrap_or(peak_idx);
+                // The pattern itself is the evidence of look-ahead (a dip right before a
+                // downhill's peak, or a peak without one), whether or not the coast fits.
+                if joined {
+                    self.lacc_votes.0 += 1;
+                } else {
+                    self.lacc_votes.1 += 1;
+                }
                 let fit = SegmentFit::from_samples(&raw[fit_start..=dhsc_idx]);
                 if !fit.is_some_and(|f| f.plausible(self.noise_std)) {
                     // Not coasting after all (e.g. an engine-driven speed-up before a climb).
@@ -620,11 +639,6 @@ impl SwitchedGreybox {
                     height: self.road.elevation(s_d) - self.road.elevation(s_p),
                 };
                 push_capped(&mut self.events, event, self.config.max_segments);
-                if joined {
-                    self.lacc_votes.0 += 1;
-                } else {
-                    self.lacc_votes.1 += 1;
-                }
             } else if raw[dip_idx].alpha > 0.0 {
                 // An uphill dip: full load from where the speed left v_CC until it is back.
                 if let Some(f) = SegmentFit::from_samples(&raw[a..=b]) {
@@ -772,8 +786,14 @@ impl SwitchedGreybox {
     fn coast_gain(&self, coast: &ModeModel, m: &GreyboxModel, s_rise: f64) -> f64 {
         let ds = self.config.ds_m;
         let (mut w, mut w_max) = (0.0f64, 0.0f64);
+        let n = self.cell_angle.len();
+        // The observed dip lies where the pull begins, give or take the smoothing: start at the
+        // first cell within 300 m that accelerates a coasting truck.
         let k0 = self.cell(s_rise);
-        let k1 = (k0 + 2000).min(self.cell_angle.len());
+        let k0 = (k0..(k0 + (300.0 / ds) as usize).min(n))
+            .find(|&k| coast.accel(self.cell_angle[k], m.v_cc) > 0.0)
+            .unwrap_or(k0);
+        let k1 = (k0 + 2000).min(n);
         for &angle in &self.cell_angle[k0..k1] {
             w += coast.accel(angle, m.v_cc) * ds;
             w_max = w_max.max(w);
