@@ -3,14 +3,14 @@
 //! one (`MpcConfig::default()`: fine steps first, coarse later), side by side, plus the
 //! closed-loop fuel of both on the same leader.
 //!
-//! Run: `cargo bench --bench mpc`.
+//! Run: `cargo bench --bench mpc -- --warm-up-time 1 --measurement-time 3`.
 
 use std::sync::Arc;
 use std::time::Instant;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use leadpredict::control::{CruiseControl, SetSpeeds};
-use leadpredict::mpc::{MpcConfig, MpcFollower, MpcQp, QpInstance, QpSettings};
+use leadpredict::mpc::{MpcConfig, MpcFollower, MpcQp, QpInstance};
 use leadpredict::predict::PerfectInformation;
 use leadpredict::road::{Road, RoadBuilder};
 use leadpredict::sensor::SensorConfig;
@@ -55,18 +55,7 @@ fn closed_loop(
 }
 
 fn qp_for(cfg: &MpcConfig) -> MpcQp {
-    MpcQp::new(
-        cfg.grid(),
-        QpSettings {
-            desired_gap_m: cfg.desired_gap_m,
-            min_gap_m: cfg.safe_gap_m(),
-            v_max_mps: cfg.v_max_mps,
-            weights: cfg.weights.clone(),
-            max_iter: cfg.max_iter,
-            tolerance: cfg.tolerance,
-        },
-        presets::vecto40t(),
-    )
+    MpcQp::new(cfg.grid(), cfg.qp_settings(), presets::vecto40t())
 }
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {
@@ -116,6 +105,7 @@ fn bench(c: &mut Criterion) {
         );
     }
     eprintln!("{} recorded instances", instances.len());
+    let mut medians = Vec::new();
     for (name, cfg) in &variants {
         let mut qp = qp_for(cfg);
         let mut ms: Vec<f64> = instances
@@ -128,6 +118,7 @@ fn bench(c: &mut Criterion) {
             })
             .collect();
         ms.sort_by(f64::total_cmp);
+        medians.push(percentile(&ms, 0.5));
         eprintln!(
             "one step {name:>22}: {} variables, median {:.3} ms, p99 {:.3} ms",
             qp.n_variables(),
@@ -135,6 +126,12 @@ fn bench(c: &mut Criterion) {
             percentile(&ms, 0.99)
         );
     }
+    // The machine may be shared: the ratio of the two medians, measured back to back, is the
+    // figure that carries over.
+    eprintln!(
+        "median plain / fast: {:.1}x",
+        medians[0] / medians[1].max(1e-12)
+    );
     let mut group = c.benchmark_group("mpc_step_n150");
     for (name, cfg) in &variants {
         let mut qp = qp_for(cfg);

@@ -84,6 +84,8 @@ pub struct MpcConfig {
     /// Clarabel iteration limit and tolerance.
     pub max_iter: u32,
     pub tolerance: f64,
+    /// Iterative refinement of clarabel's KKT solves (see [`QpSettings::refine_kkt`]).
+    pub refine_kkt: bool,
 }
 
 impl Default for MpcConfig {
@@ -112,23 +114,42 @@ impl Default for MpcConfig {
             emergency_exit_margin_m: 2.0,
             max_iter: 60,
             tolerance: 1e-6,
+            refine_kkt: false,
         }
     }
 }
 
 impl MpcConfig {
-    /// The plain formulation: 150 uniform steps of 1 s at clarabel's default tolerance (1e-8).
+    /// The plain formulation: 150 uniform steps of 1 s at clarabel's default tolerance (1e-8)
+    /// and with its default iterative refinement of the KKT solves.
     /// The default config is the structure-exploiting variant: 1 s steps over the first 20 s
     /// (where the applied input and the safety constraint live), 3 s steps after (hills and the
-    /// leader's slow speed changes), 64 steps in all, solved to 1e-6. (With 4 s steps, 53 in
-    /// all, closed-loop fuel on the hilly test road drifted 0.14 % from the full resolution once
-    /// the robust safety bound and the fading gap trust were in; 3 s steps keep it within 0.04 %.)
+    /// leader's slow speed changes), 64 steps in all, solved to 1e-6 without iterative
+    /// refinement (half the time; closed-loop fuel moved by under 0.01 %). (With 4 s steps, 53
+    /// in all, closed-loop fuel on the hilly test road drifted 0.14 % from the full resolution
+    /// once the robust safety bound and the fading gap trust were in; 3 s steps keep it within
+    /// 0.04 %. A third level of 4-6 s steps after 45-90 s, 49-56 steps, lowered fuel by
+    /// 0.07-0.24 %, systematically, so the far horizon stays at 3 s.)
     pub fn full_resolution() -> MpcConfig {
         MpcConfig {
             fine_horizon_s: 150.0,
             coarse_dt_s: 1.0,
             tolerance: 1e-8,
+            refine_kkt: true,
             ..MpcConfig::default()
+        }
+    }
+
+    /// The QP's parameters.
+    pub fn qp_settings(&self) -> QpSettings {
+        QpSettings {
+            desired_gap_m: self.desired_gap_m,
+            min_gap_m: self.safe_gap_m(),
+            v_max_mps: self.v_max_mps,
+            weights: self.weights.clone(),
+            max_iter: self.max_iter,
+            tolerance: self.tolerance,
+            refine_kkt: self.refine_kkt,
         }
     }
 
@@ -353,14 +374,7 @@ impl MpcFollower {
         params: &TruckParams,
     ) -> MpcFollower {
         let grid = config.grid();
-        let settings = QpSettings {
-            desired_gap_m: config.desired_gap_m,
-            min_gap_m: config.safe_gap_m(),
-            v_max_mps: config.v_max_mps,
-            weights: config.weights.clone(),
-            max_iter: config.max_iter,
-            tolerance: config.tolerance,
-        };
+        let settings = config.qp_settings();
         let horizon = Horizon {
             length_s: (config.horizon_s + config.dropout_hold_s + config.solve_interval_s).ceil(),
             dt: 1.0,
