@@ -149,7 +149,13 @@ pub trait Predictor: Send {
 pub type RoadMap = Arc<Road>;
 
 /// Names accepted by [`make`].
-pub const PREDICTOR_NAMES: [&str; 5] = ["constant", "arx", "switched_arx", "switched_greybox", "auto"];
+pub const PREDICTOR_NAMES: [&str; 5] = [
+    "constant",
+    "arx",
+    "switched_arx",
+    "switched_greybox",
+    "auto",
+];
 
 /// Builds a predictor by name with its default configuration (`perfect` needs the true
 /// trajectory and is built directly with [`PerfectInformation::new`]).
