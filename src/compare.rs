@@ -10,7 +10,7 @@ use serde::Serialize;
 use crate::control::ControllerKind;
 use crate::follow::{FollowerController, FollowerInput};
 use crate::mpc::{FallbackReason, MpcFollower};
-use crate::predict::{ConstantSpeed, PerfectInformation, Predictor, Trajectory};
+use crate::predict::{AfterTraining, ConstantSpeed, PerfectInformation, Predictor, Trajectory};
 use crate::report::plot::{line_panels, Panel, Series};
 use crate::report::{ensure_dir, write_json};
 use crate::road::Road;
@@ -46,6 +46,8 @@ impl Mode {
 /// Wraps a follower to record its predictions' errors against the truth and its solve times.
 struct Recorder<'a> {
     inner: MpcFollower,
+    /// Predictions made before this time are the shared constant-speed warm-up; not scored.
+    scored_from_t: f64,
     leader: &'a LeaderRun,
     truth_t: Vec<f64>,
     sq_error: f64,
@@ -57,6 +59,9 @@ struct Recorder<'a> {
 
 impl<'a> Recorder<'a> {
     fn record(&mut self, p: &Trajectory) {
+        if p.t.first().is_none_or(|&t0| t0 < self.scored_from_t) {
+            return;
+        }
         let dt = self.leader.samples.get(1).map(|s| s.t).unwrap_or(1.0);
         for (t, v) in p.t.iter().zip(&p.v) {
             let k = (t / dt).round() as usize;
@@ -105,8 +110,12 @@ pub struct ModeResult {
     pub prediction_rmse_mps: f64,
     pub mpc_solve_ms_median: f64,
     pub mpc_solve_ms_p99: f64,
-    /// (fuel_constant - fuel_mode) / fuel_constant.
+    /// (fuel_constant - fuel_mode) / fuel_constant, over the whole trip.
     pub fuel_saving_vs_constant: f64,
+    /// Fuel after the training period (`train_until_s`), where the modes differ [kg].
+    pub test_fuel_kg: f64,
+    /// (test_fuel_constant - test_fuel_mode) / test_fuel_constant: the thesis' Table 5.3 figure.
+    pub test_saving_vs_constant: f64,
     pub distance_m: f64,
     /// Control steps driven by the safety law instead of the QP plan, and the total.
     pub fallback_steps: usize,
@@ -124,8 +133,12 @@ pub struct CompareReport {
     pub safe_gap_m: f64,
     pub follower_mass_kg: f64,
     pub leader_mass_kg: f64,
+    /// Until then every mode drives with constant-speed predictions and the predictor trains
+    /// (thesis 5.3.9: tested from a trained state) [s].
+    pub train_until_s: f64,
     pub modes: Vec<ModeResult>,
-    /// (fuel_constant - fuel_predictor) / (fuel_constant - fuel_perfect).
+    /// (fuel_constant - fuel_predictor) / (fuel_constant - fuel_perfect). The modes drive alike
+    /// until `train_until_s`, so whole-trip and test-period fuel give the same differences.
     pub savings_fraction_of_perfect: f64,
 }
 
@@ -148,7 +161,7 @@ impl CompareReport {
             self.safe_gap_m
         );
         println!(
-            "{:<10} {:<16} {:>9} {:>8} {:>11} {:>10} {:>8} {:>8} {:>5} {:>9} {:>9} {:>8} {:>8}",
+            "{:<10} {:<16} {:>9} {:>8} {:>11} {:>10} {:>8} {:>8} {:>5} {:>9} {:>9} {:>8} {:>12} {:>8}",
             "mode",
             "predictor",
             "fuel kg",
@@ -161,11 +174,12 @@ impl CompareReport {
             "pred RMSE",
             "solve ms",
             "saving",
+            "test saving",
             "fallback"
         );
         for r in &self.modes {
             println!(
-                "{:<10} {:<16} {:>9.3} {:>8.2} {:>11.2} {:>10.2} {:>8.2} {:>8.2} {:>5} {:>9.3} {:>9.2} {:>7.2}% {:>8}",
+                "{:<10} {:<16} {:>9.3} {:>8.2} {:>11.2} {:>10.2} {:>8.2} {:>8.2} {:>5} {:>9.3} {:>9.2} {:>7.2}% {:>11.2}% {:>8}",
                 r.mode.as_str(),
                 r.predictor,
                 r.fuel_kg,
@@ -178,7 +192,15 @@ impl CompareReport {
                 r.prediction_rmse_mps,
                 r.mpc_solve_ms_median,
                 100.0 * r.fuel_saving_vs_constant,
+                100.0 * r.test_saving_vs_constant,
                 r.fallback_steps
+            );
+        }
+        if self.train_until_s > 0.0 {
+            println!(
+                "all modes drive with constant-speed predictions for the first {:.0} s while the \
+                 predictor trains (thesis 5.3.9); \"test saving\" is over the rest of the trip",
+                self.train_until_s
             );
         }
         println!(
@@ -208,6 +230,12 @@ pub fn follower_for(
         Mode::Predictor => scenario_predictor(sc, road)?,
         Mode::Perfect => Box::new(PerfectInformation::new(Arc::new(leader.truth()))),
     };
+    let train_until_s = sc.raw.compare.train_until_s;
+    let predictor: Box<dyn Predictor> = if train_until_s > 0.0 {
+        Box::new(AfterTraining::new(predictor, train_until_s))
+    } else {
+        predictor
+    };
     mpc_follower(sc, predictor, road)
 }
 
@@ -225,6 +253,7 @@ pub fn run_mode(
     };
     let mut rec = Recorder {
         inner: follower,
+        scored_from_t: sc.raw.compare.train_until_s,
         leader,
         truth_t: leader.samples.iter().map(|s| s.t).collect(),
         sq_error: 0.0,
@@ -236,7 +265,17 @@ pub fn run_mode(
     let mut ms = rec.solve_ms.clone();
     ms.sort_by(|a, b| a.total_cmp(b));
     let t = run.totals;
+    let train_until_s = sc.raw.compare.train_until_s;
+    let test_fuel_kg = run
+        .samples
+        .iter()
+        .filter(|f| f.own.t >= train_until_s)
+        .map(|f| f.own.fuel_rate_gps * sc.clock.dt)
+        .sum::<f64>()
+        / 1000.0;
     let result = ModeResult {
+        test_fuel_kg,
+        test_saving_vs_constant: 0.0,
         mode,
         predictor,
         fuel_kg: t.totals.fuel_kg,
@@ -273,8 +312,14 @@ pub fn compare(
     let base = fuel(Mode::Constant, &modes);
     let perfect = fuel(Mode::Perfect, &modes);
     let pred = fuel(Mode::Predictor, &modes);
+    let test_base = modes
+        .iter()
+        .find(|r| r.mode == Mode::Constant)
+        .unwrap()
+        .test_fuel_kg;
     for r in &mut modes {
         r.fuel_saving_vs_constant = (base - r.fuel_kg) / base;
+        r.test_saving_vs_constant = (test_base - r.test_fuel_kg) / test_base;
     }
     let config = mpc_config(sc)?;
     let report = CompareReport {
@@ -284,6 +329,7 @@ pub fn compare(
         safe_gap_m: config.safe_gap_m(),
         follower_mass_kg: sc.follower_params.mass_kg,
         leader_mass_kg: sc.leader_params.mass_kg,
+        train_until_s: sc.raw.compare.train_until_s,
         modes,
         savings_fraction_of_perfect: (base - pred) / (base - perfect),
     };

@@ -159,6 +159,24 @@ fn default_follower() -> FollowerKind {
     FollowerKind::Mpc
 }
 
+/// `[compare]`: the protocol of `leadpredict compare` (and `sweep`).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CompareSection {
+    /// Every mode drives with constant-speed predictions until this time while the predictor
+    /// trains on what the follower observes; the modes differ only after it (thesis 5.3.9: the
+    /// predictor is tested from a trained state; 0 lets the predictor drive from the start) [s].
+    pub train_until_s: f64,
+}
+
+impl Default for CompareSection {
+    fn default() -> Self {
+        CompareSection {
+            train_until_s: 1200.0,
+        }
+    }
+}
+
 /// The raw file.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -173,6 +191,8 @@ pub struct ScenarioFile {
     pub follower: FollowerSection,
     #[serde(default)]
     pub sensor: SensorConfig,
+    #[serde(default)]
+    pub compare: CompareSection,
     /// MPC settings, parsed by the MPC module (kept as a table here so this module does not depend on it).
     #[serde(default)]
     pub mpc: toml::Table,
@@ -247,6 +267,13 @@ impl Scenario {
             ));
         }
         positive("follower.desired_gap_m", raw.follower.desired_gap_m)?;
+        let train = raw.compare.train_until_s;
+        if !(train.is_finite() && train >= 0.0) {
+            return Err(invalid(
+                "compare.train_until_s",
+                format!("must be a number >= 0, got {train}"),
+            ));
+        }
         if let Some(g) = raw.follower.initial_gap_m {
             positive("follower.initial_gap_m", g)?;
         }

@@ -70,13 +70,27 @@ fn assert_safe_and_ordered(r: &CompareReport) {
         // The follower drove the whole route (it did not fall back and stop).
         assert!(m.distance_m > 100_000.0, "{}: {text}", m.mode.as_str());
     }
+    // The protocol (thesis 5.3.9): every mode drives the same until the predictor is trained,
+    // so all fuel differences come from the test period.
+    assert!(r.train_until_s > 0.0);
+    let warmup = |mode: Mode| r.mode(mode).fuel_kg - r.mode(mode).test_fuel_kg;
+    for m in [Mode::Predictor, Mode::Perfect] {
+        assert!(
+            (warmup(m) - warmup(Mode::Constant)).abs() < 1e-9,
+            "{}: {text}",
+            m.as_str()
+        );
+    }
     let fuel = |mode| r.mode(mode).fuel_kg;
     assert!(fuel(Mode::Constant) > fuel(Mode::Predictor), "{text}");
     assert!(fuel(Mode::Predictor) > fuel(Mode::Perfect), "{text}");
-    // Only perfect information sees the true future.
-    assert!(r.mode(Mode::Perfect).prediction_rmse_mps < 0.05, "{text}");
-    assert!(r.mode(Mode::Constant).prediction_rmse_mps > 0.3, "{text}");
-    assert!(r.mode(Mode::Predictor).prediction_rmse_mps > 0.3, "{text}");
+    // Only perfect information sees the true future: the others start every prediction from
+    // a radar speed with 0.125 m/s noise (the scenarios' radar_speed_std), so they cannot come
+    // near zero error, and the predictor must beat constant speed.
+    let rmse = |mode| r.mode(mode).prediction_rmse_mps;
+    assert!(rmse(Mode::Perfect) < 0.01, "{text}");
+    assert!(rmse(Mode::Predictor) > 0.05, "{text}");
+    assert!(rmse(Mode::Predictor) < rmse(Mode::Constant), "{text}");
 }
 
 #[test]

@@ -1,4 +1,4 @@
-//! The `sweep` command on a short stretch: every cell of the grid for both leaders is run and
+//! The `sweep` command on the first 40 km: every cell of the grid for both leaders is run and
 //! written, and the cells behave like the trucks they stand for.
 
 use std::path::Path;
@@ -15,7 +15,8 @@ fn sweep_writes_every_cell_and_heavier_followers_use_more_fuel() {
         lacc: root.join("scenarios/long_haul_lacc.toml"),
         gaps: vec![18.0, 36.0],
         masses_t: vec![30.0, 60.0],
-        distance_km: Some(8.0),
+        // Past the scenarios' 1200 s training period, so that the modes differ.
+        distance_km: Some(40.0),
         out: out.path().to_path_buf(),
     };
     let rows = run(&args).unwrap();

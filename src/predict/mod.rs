@@ -5,6 +5,7 @@
 //! horizon, obtained by integrating its own predicted speed along the road map. Until it is trained
 //! enough to be trusted it falls back to constant speed.
 
+pub mod after_training;
 pub mod arx;
 pub mod auto;
 pub mod constant;
@@ -17,6 +18,7 @@ use std::sync::Arc;
 use crate::control::ControllerKind;
 use crate::road::Road;
 
+pub use after_training::AfterTraining;
 pub use arx::ArxPredictor;
 pub use auto::AutoPredictor;
 pub use constant::ConstantSpeed;
