@@ -5,7 +5,10 @@ here from the observed outputs and written with an override manipulator before e
 controller's commands are connected to the follower plant directly (libcosim's fixed-step
 algorithm is Jacobi-like: the plant gets the command with one step of delay)."""
 
-from libcosimpy.CosimEnums import CosimVariableType
+import json
+import subprocess
+
+import pytest
 from libcosimpy.CosimExecution import CosimExecution
 from libcosimpy.CosimManipulator import CosimManipulator
 from libcosimpy.CosimObserver import CosimObserver
@@ -18,8 +21,13 @@ def vrs(execution, index):
     return {v.name.decode(): v.reference for v in execution.slave_variables(index)}
 
 
-def test_platoon_runs_in_libcosim(fmus):
-    ex = CosimExecution.from_step_size(step_size=1.0)
+DURATION_S = 200
+# libcosim counts time in nanoseconds.
+NS = 1_000_000_000
+
+
+def test_platoon_runs_in_libcosim(fmus, reference_tool):
+    ex = CosimExecution.from_step_size(step_size=1 * NS)
     leader = ex.add_local_slave(CosimLocalSlave(fmu_path=str(fmus["Truck"]), instance_name="leader"))
     ctl = ex.add_local_slave(CosimLocalSlave(fmu_path=str(fmus["LeadFollower"]), instance_name="controller"))
     plant = ex.add_local_slave(CosimLocalSlave(fmu_path=str(fmus["Truck"]), instance_name="follower"))
@@ -38,16 +46,25 @@ def test_platoon_runs_in_libcosim(fmus):
     inputs = [cv["v_own"], cv["s_own"], cv["radar_gap"], cv["radar_relative_speed"]]
     radar.slave_real_values(ctl, inputs, [V0, LEADER_S0 - GAP0, GAP0, 0.0])
     gaps = []
-    for _ in range(200):
+    for _ in range(DURATION_S):
         assert ex.step()
         ls, lv = observer.last_real_values(leader, [tv["s"], tv["v"]])
         fs, fv = observer.last_real_values(plant, [tv["s"], tv["v"]])
         gaps.append(ls - fs)
         radar.slave_real_values(ctl, inputs, [fv, fs, max(ls - fs, 0.0), lv - fv])
     status = ex.status()
-    assert abs(status.current_time - 200.0) < 1e-6
+    assert status.current_time == DURATION_S * NS
     assert min(gaps) > 5.0, min(gaps)
     fuel = observer.last_real_values(plant, [tv["fuel_used"]])[0]
-    assert fuel > 0.0
-    # After the start transient the follower keeps the desired 24 m within a few metres.
-    assert abs(sum(gaps[-50:]) / 50 - GAP0) < 8.0, gaps[-50:]
+    # The leader drives itself, so libcosim's coupling cannot change it: it must burn what the
+    # in-process simulation of the same truck burns (issue 5's 0.5 %).
+    ref = json.loads(subprocess.run([str(reference_tool), "platoon", str(DURATION_S), "cc", "mpc"],
+                                    check=True, capture_output=True, text=True).stdout)
+    leader_fuel = observer.last_real_values(leader, [tv["fuel_used"]])[0]
+    assert leader_fuel == pytest.approx(ref["leader_fuel_g"], rel=0.005), (leader_fuel, ref)
+    # The follower: libcosim hands the plant each command one step (1 s) late, so it corrects
+    # more and burns more than the Gauss-Seidel reference (about 10 % over this hilly start),
+    # but it keeps the safe gap (12 m) and ends where the reference ends.
+    assert min(gaps) > 12.0, min(gaps)
+    assert abs(fs - ref["follower_s_end"]) < 2.0, (fs, ref)
+    assert fuel == pytest.approx(ref["follower_fuel_g"], rel=0.15), (fuel, ref)
