@@ -120,7 +120,6 @@ fn thesis_mode_over_seeds() -> (f64, f64) {
 }
 
 #[test]
-#[ignore = "not reached: median over seeds 1-8 RMSE 0.53 m/s, NRMSE 0.44 (seed 11 alone: 0.25, 0.74)"]
 fn thesis_mode_reaches_the_thesis_figures() {
     // Thesis section 5.3.8: RMSE 0.39 m/s, NRMSE 55 % on the Scania LACC simulation.
     let (rmse, nrmse) = thesis_mode_over_seeds();
@@ -180,8 +179,8 @@ fn learns_set_speeds_from_the_histograms() {
     let mut p = SwitchedGreybox::new(road());
     observe_all(&mut p, lacc_log(), f64::INFINITY);
     let m = *p.model().expect("model");
-    // Mode of steady speeds: the histogram bin is 0.05 m/s and the CC holds v_CC within a few
-    // cm/s on level road; 0.1 m/s is two bins.
+    // Kernel mode of level-road speeds: the CC holds v_CC within a few cm/s on level road and
+    // the LACC's excursions around it are spread to both sides; 0.1 m/s is two 0.05 m/s bins.
     assert!(
         (m.v_cc - sp.v_cc).abs() < 0.1,
         "v_CC {} vs {}",

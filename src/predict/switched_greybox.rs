@@ -1,7 +1,8 @@
 //! Switched grey-box predictor for look-ahead cruise controlled leaders (thesis section 5.3).
 //!
 //! What is learned online from the observed speed (all memory bounded):
-//! - v_CC as the mode of a speed histogram (5.3.1) and v_DHSC from the top 10 % of that histogram
+//! - v_CC as the kernel mode of a histogram of level-road speeds (5.3.1; the mode of all speeds
+//!   until there are enough) and v_DHSC from the top 10 % of the histogram of all speeds
 //!   (a local maximum there, else the highest observed speed, 5.3.6);
 //! - the radar noise level (from second differences), which sets the band around v_CC outside
 //!   which the speed counts as a prominent peak or dip (5.3.3);
@@ -63,6 +64,11 @@ pub enum StartModel {
 
 /// Samples of all speeds needed before their histogram mode stands in for v_CC.
 const ALL_SPEEDS_MIN_SAMPLES: f64 = 300.0;
+/// Level-road samples needed before their histogram mode gives v_CC.
+const LEVEL_MIN_SAMPLES: f64 = 60.0;
+/// How far an LACC scatters its speed around v_CC on level road while it prepares for or
+/// leaves a hill (coasting tails, pre-acceleration) [m/s].
+const LACC_SCATTER: f64 = 0.25;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GreyboxConfig {
@@ -291,7 +297,7 @@ pub struct SwitchedGreybox {
     /// Mean road angle of each `ds_m` cell from the road start (a cache of the map).
     cell_angle: Vec<f64>,
     history: VecDeque<Sample>,
-    /// Steady level-road speeds (for v_CC).
+    /// Level-road speeds (for v_CC).
     histogram: Vec<f64>,
     /// All speeds (for v_DHSC).
     speed_histogram: Vec<f64>,
@@ -444,38 +450,20 @@ impl SwitchedGreybox {
         let half = ((self.noise_std / HIST_BIN).round() as usize).clamp(1, 10);
         let level_total: f64 = self.histogram.iter().sum();
         let all_total: f64 = self.speed_histogram.iter().sum();
-        // Steady level-road speeds give the sharpest mode; on a hilly start they may be too few
-        // for a while, and then the mode of all speeds (section 5.3.1's histogram) stands in.
-        let (h, half_cc) = if level_total >= 20.0 {
-            (
-                &self.histogram,
-                ((self.noise_std / 21f64.sqrt() / HIST_BIN).round() as usize).clamp(1, 10),
-            )
+        // Level-road speeds give the sharpest mode; on a hilly start they may be too few for a
+        // while, and then the mode of all speeds (section 5.3.1's histogram) stands in.
+        let h = if level_total >= LEVEL_MIN_SAMPLES {
+            &self.histogram
         } else if all_total >= ALL_SPEEDS_MIN_SAMPLES {
-            (&self.speed_histogram, half)
+            &self.speed_histogram
         } else {
             return None;
         };
-        let smooth: Vec<f64> = moving_average(h, half_cc);
-        let floor_bin = (5.0 / HIST_BIN) as usize;
-        let (mode, _) = smooth
-            .iter()
-            .enumerate()
-            .skip(floor_bin)
-            .fold((0, -1.0), |b, (i, &c)| if c > b.1 { (i, c) } else { b });
-        // Refine with the mean of the raw counts near the mode.
-        let w = 2 * half_cc + 1;
-        let (lo, hi) = (mode.saturating_sub(w), (mode + w + 1).min(h.len()));
-        let (mut sw, mut sv) = (0.0, 0.0);
-        for (i, &c) in h.iter().enumerate().take(hi).skip(lo) {
-            sw += c;
-            sv += c * (i as f64 + 0.5) * HIST_BIN;
-        }
-        let v_cc = if sw > 0.0 {
-            sv / sw
-        } else {
-            (mode as f64 + 0.5) * HIST_BIN
-        };
+        // Kernel mode: a Gaussian kernel as wide as the radar noise and the LACC's own scatter
+        // around v_CC (coasting tails, pre-acceleration: a few tenths of a m/s) together. A
+        // narrower one locks onto the cluster of a single slow drift below v_CC.
+        let kernel_std = LACC_SCATTER.hypot(self.noise_std);
+        let v_cc = kernel_mode(h, kernel_std, 5.0);
 
         // v_DHSC: a local maximum in the top 10 % of all speeds, else the highest speed seen.
         let h = &self.speed_histogram;
@@ -574,8 +562,14 @@ impl SwitchedGreybox {
                 && raw[dip_idx].alpha < 0.0
                 && next.is_some_and(|(s2, a2, _)| s2 > 0 && raw[a2].t - raw[b].t <= 20.0);
             let end = if joined { next.unwrap().2 } else { b };
-            if end + settle >= n || a == 0 {
-                break; // not settled yet, or started before the history
+            if end + settle >= n {
+                break; // not settled yet
+            }
+            if a == 0 {
+                // Started before the history: not a whole profile, but no reason to wait.
+                last_committed_idx = Some(end);
+                i += if joined { 2 } else { 1 };
+                continue;
             }
             if sign > 0 || joined {
                 let (ra, rb) = if joined {
@@ -588,7 +582,14 @@ impl SwitchedGreybox {
                     .unwrap_or(ra);
                 // Coasting: from the dip (or where the speed left v_CC) to the peak or DHSC.
                 let fit_start = if joined {
-                    dip_idx
+                    // A deep dip can have a flat bottom where the engine holds the floor speed
+                    // (fuel again, not coasting): the coast fit starts where the speed leaves it.
+                    // The noisy minimum lands anywhere on that floor.
+                    let tol = 2.5 * self.noise_std / 5f64.sqrt();
+                    (dip_idx..=b)
+                        .rev()
+                        .find(|&k| vs[k] <= vs[dip_idx] + tol)
+                        .unwrap_or(dip_idx)
                 } else {
                     // Back to where the speed left the band.
                     let mut k = a;
@@ -1148,6 +1149,44 @@ fn predicted_dip(
 /// Conservative level-road interval of section 5.2.1 (Tables 5.1/5.2) [rad].
 const LEVEL_ANGLE: (f64, f64) = (-0.0106, 0.0047);
 
+/// Mode above `floor` [m/s] of histogram `h` smoothed with a Gaussian kernel of `std` [m/s],
+/// refined to the vertex of the parabola through the top three smoothed bins.
+fn kernel_mode(h: &[f64], std: f64, floor: f64) -> f64 {
+    let half = ((3.0 * std / HIST_BIN).ceil() as usize).max(1);
+    let w: Vec<f64> = (0..=half)
+        .map(|k| (-0.5 * (k as f64 * HIST_BIN / std).powi(2)).exp())
+        .collect();
+    let first = (floor / HIST_BIN) as usize;
+    let n = h.len();
+    let smooth = |i: usize| -> f64 {
+        let (lo, hi) = (i.saturating_sub(half), (i + half + 1).min(n));
+        (lo..hi).map(|j| h[j] * w[i.abs_diff(j)]).sum()
+    };
+    let (mut best, mut best_c) = (first, f64::NEG_INFINITY);
+    for i in first..n {
+        // Only bins near observed speeds can be the mode.
+        if h[i.saturating_sub(half)..(i + half + 1).min(n)]
+            .iter()
+            .all(|&c| c == 0.0)
+        {
+            continue;
+        }
+        let c = smooth(i);
+        if c > best_c {
+            (best, best_c) = (i, c);
+        }
+    }
+    let mut x = best as f64 + 0.5;
+    if best > 0 && best + 1 < n {
+        let (a, b, c) = (smooth(best - 1), best_c, smooth(best + 1));
+        let d = a - 2.0 * b + c;
+        if d < 0.0 {
+            x += (0.5 * (a - c) / d).clamp(-0.5, 0.5);
+        }
+    }
+    x * HIST_BIN
+}
+
 fn add_to_histogram(h: &mut [f64], v: f64) {
     let bin = (v / HIST_BIN).floor();
     if bin >= 0.0 && (bin as usize) < h.len() {
@@ -1191,24 +1230,12 @@ impl Predictor for SwitchedGreybox {
             self.config.history_len,
         );
         add_to_histogram(&mut self.speed_histogram, obs.v);
-        // The set-speed histogram counts steady speeds on level road only: a long climb at full
-        // power also gives a steady speed (the crawl speed), and LACC leaves v_CC often.
-        let n = self.history.len();
-        // Steady: the 10 s means before and after differ by less than about 3 noise sigmas of
-        // that difference, which slow LACC coasting (a few cm/s^2) exceeds.
-        if n >= 21 {
-            let j = n - 11;
-            let mean = |a: usize, b: usize| {
-                (a..b).map(|i| self.history[i].v).sum::<f64>() / (b - a) as f64
-            };
-            let tol = (3.0 * self.noise_std * (0.2f64).sqrt()).max(0.05);
-            let steady = (mean(j + 1, n) - mean(j - 10, j)).abs() < tol;
-            let q = self.history[j];
-            if steady && (LEVEL_ANGLE.0..LEVEL_ANGLE.1).contains(&q.alpha) {
-                // The 21-sample mean: its noise is 4.6 times smaller than a single sample's,
-                // which sharpens the mode.
-                add_to_histogram(&mut self.histogram, mean(j - 10, n));
-            }
+        // The set-speed histogram counts level-road speeds only: a long climb at full power
+        // gives a long plateau at the crawl speed, a long descent one at v_DHSC. No steadiness
+        // filter: an LACC rarely holds v_CC for long on a hilly road, and the slow drifts that
+        // pass a steadiness test (coasting on gentle slopes) sit below v_CC.
+        if (LEVEL_ANGLE.0..LEVEL_ANGLE.1).contains(&alpha) {
+            add_to_histogram(&mut self.histogram, obs.v);
         }
         self.first_t.get_or_insert(obs.t);
         if obs.t >= self.next_refit_t {
