@@ -63,26 +63,14 @@ fn default_acc_time_gap() -> f64 {
     1.8
 }
 
-/// Predictor names a follower's `predictor` field accepts: those of
-/// `leadpredict::predict::make`, plus `auto` (the CC/LACC classifier) where `make` lacks it.
+/// Predictor names a follower's `predictor` field accepts (`leadpredict::predict::make`'s).
 pub fn predictor_names() -> Vec<&'static str> {
-    let mut names: Vec<&'static str> = predict::PREDICTOR_NAMES.to_vec();
-    if !names.contains(&"auto") {
-        names.push("auto");
-    }
-    names
+    predict::PREDICTOR_NAMES.to_vec()
 }
 
 /// Builds a follower's leader predictor by name (see [`predictor_names`]).
 pub fn make_predictor(name: &str, road: Arc<Road>) -> Result<Box<dyn Predictor>, String> {
-    match predict::make(name, Arc::clone(&road)) {
-        Ok(p) => Ok(p),
-        Err(_) if name == "auto" => Ok(Box::new(predict::AutoPredictor::new(road))),
-        Err(_) => Err(format!(
-            "unknown predictor `{name}`; valid names: {}",
-            predictor_names().join(", ")
-        )),
-    }
+    predict::make(name, road)
 }
 
 /// The controller of one vehicle type.
