@@ -178,6 +178,10 @@ fn learns_set_speeds_from_the_histograms() {
     let sp = SetSpeeds::default();
     let mut p = SwitchedGreybox::new(road());
     observe_all(&mut p, lacc_log(), f64::INFINITY);
+    assert_set_speeds(&p, sp);
+}
+
+fn assert_set_speeds(p: &SwitchedGreybox, sp: SetSpeeds) {
     let m = *p.model().expect("model");
     // Kernel mode of level-road speeds: the CC holds v_CC within a few cm/s on level road and
     // the LACC's excursions around it are spread to both sides; 0.1 m/s is two 0.05 m/s bins.
@@ -220,19 +224,7 @@ fn set_speed_is_learned_not_assumed() {
     );
     let mut p = SwitchedGreybox::new(road());
     observe_all(&mut p, &log, f64::INFINITY);
-    let m = *p.model().expect("model");
-    assert!(
-        (m.v_cc - sp.v_cc).abs() < 0.1,
-        "v_CC {} vs {}",
-        m.v_cc,
-        sp.v_cc
-    );
-    assert!(
-        (m.v_dhsc - sp.v_dhsc).abs() < 0.25,
-        "v_DHSC {} vs {}",
-        m.v_dhsc,
-        sp.v_dhsc
-    );
+    assert_set_speeds(&p, sp);
 }
 
 #[test]
