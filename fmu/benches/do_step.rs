@@ -177,26 +177,30 @@ impl Drop for ThroughFmi {
 
 /// Times `iters` consecutive steps of the recording, restarting (untimed) with a fresh
 /// instance at its end, so both paths see the same mix of untrained and trained steps.
-fn replay<M>(
+fn bench_path<M>(
+    group: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    name: &str,
     inputs: &[StepInputs],
-    iters: u64,
-    cursor: &mut usize,
-    model: &mut M,
-    fresh: impl Fn() -> M,
-    step: impl Fn(&mut M, &StepInputs) -> f64,
-) -> Duration {
-    let mut total = Duration::ZERO;
-    for _ in 0..iters {
-        if *cursor == inputs.len() {
-            *model = fresh();
-            *cursor = 0;
-        }
-        let started = Instant::now();
-        std::hint::black_box(step(model, &inputs[*cursor]));
-        total += started.elapsed();
-        *cursor += 1;
-    }
-    total
+    fresh: fn() -> M,
+    step: fn(&mut M, &StepInputs) -> f64,
+) {
+    group.bench_function(name, |b| {
+        let (mut model, mut cursor) = (fresh(), 0);
+        b.iter_custom(|iters| {
+            let mut total = Duration::ZERO;
+            for _ in 0..iters {
+                if cursor == inputs.len() {
+                    model = fresh();
+                    cursor = 0;
+                }
+                let started = Instant::now();
+                std::hint::black_box(step(&mut model, &inputs[cursor]));
+                total += started.elapsed();
+                cursor += 1;
+            }
+            total
+        })
+    });
 }
 
 /// Paired measurement: every recorded step through both paths back to back (alternating which
@@ -250,32 +254,20 @@ fn do_step(c: &mut Criterion) {
     paired(&inputs, 3);
     let mut group = c.benchmark_group("lead_follower_step");
     group.sample_size(30);
-    group.bench_function("in_process", |b| {
-        let (mut model, mut cursor) = (InProcess::new(), 0);
-        b.iter_custom(|iters| {
-            replay(
-                &inputs,
-                iters,
-                &mut cursor,
-                &mut model,
-                InProcess::new,
-                InProcess::step,
-            )
-        })
-    });
-    group.bench_function("fmi2_do_step", |b| {
-        let (mut model, mut cursor) = (ThroughFmi::new(), 0);
-        b.iter_custom(|iters| {
-            replay(
-                &inputs,
-                iters,
-                &mut cursor,
-                &mut model,
-                ThroughFmi::new,
-                ThroughFmi::step,
-            )
-        })
-    });
+    bench_path(
+        &mut group,
+        "in_process",
+        &inputs,
+        InProcess::new,
+        InProcess::step,
+    );
+    bench_path(
+        &mut group,
+        "fmi2_do_step",
+        &inputs,
+        ThroughFmi::new,
+        ThroughFmi::step,
+    );
     group.finish();
 }
 

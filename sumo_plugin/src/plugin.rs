@@ -93,11 +93,8 @@ impl FollowerController for TimeGapAcc {
         if v < self.max_speed - 0.5 {
             return follow;
         }
-        let cap = accel_command(
-            truck,
-            road.angle(input.gps.position_m),
-            0.5 * (self.max_speed - v),
-        );
+        let cap =
+            truck.command_for_accel(0.5 * (self.max_speed - v), road.angle(input.gps.position_m));
         if net_force(truck, &cap) < net_force(truck, &follow) {
             cap
         } else {
@@ -138,24 +135,6 @@ fn net_force(truck: &Truck, cmd: &Command) -> f64 {
         .engine_torque_nm
         .clamp(truck.coast_torque(), truck.max_torque());
     truck.k_e() * te - cmd.brake_force_n.max(0.0)
-}
-
-/// The command that gives acceleration `a` on road angle `alpha` (engine drag first, then brakes).
-fn accel_command(truck: &Truck, alpha: f64, a: f64) -> Command {
-    let p = &truck.params;
-    let force = p.m_tot(truck.gear) * a + p.resistance(truck.v, alpha);
-    if force >= 0.0 {
-        Command {
-            engine_torque_nm: force / truck.k_e(),
-            brake_force_n: 0.0,
-        }
-    } else {
-        let drag = -truck.k_e() * truck.coast_torque();
-        Command {
-            engine_torque_nm: f64::NEG_INFINITY,
-            brake_force_n: (-force - drag).max(0.0),
-        }
-    }
 }
 
 /// Deceleration needed to stop closing in before the gap shrinks to [`MIN_SAFE_GAP_M`], when it
@@ -486,7 +465,9 @@ impl Controlled {
                 Brain::Mpc(m) => m.command(&input, &self.truck, &self.road, period),
             };
             if let Some(a) = safety_accel(&radar, &self.truck) {
-                let safe = accel_command(&self.truck, self.road.angle(self.truck.s), a);
+                let safe = self
+                    .truck
+                    .command_for_accel(a, self.road.angle(self.truck.s));
                 if net_force(&self.truck, &safe) < net_force(&self.truck, &cmd) {
                     cmd = safe;
                     self.interventions += 1;
