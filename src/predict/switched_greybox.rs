@@ -40,9 +40,6 @@ use super::{ConstantSpeed, Estimates, Horizon, Observation, Predictor, RoadMap, 
 use crate::control::ControllerKind;
 use crate::sysid::peaks::moving_average;
 
-/// A time span (start, end) [s].
-pub type Span = (f64, f64);
-
 /// How the start of coasting before a downhill is predicted.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum StartModel {
@@ -117,9 +114,6 @@ struct SegmentFit {
     /// Speed range covered (for the constant-power term's identifiability).
     v_min: f64,
     v_max: f64,
-    /// Time span [s] (for diagnostics).
-    t0: f64,
-    t1: f64,
 }
 
 impl SegmentFit {
@@ -160,8 +154,6 @@ impl SegmentFit {
             n: samples.len(),
             v_min,
             v_max,
-            t0: samples[0].t,
-            t1: samples[samples.len() - 1].t,
         })
     }
 }
@@ -398,29 +390,6 @@ impl SwitchedGreybox {
     /// Downhill profiles seen with and without a coasting dip before them.
     pub fn lookahead_evidence(&self) -> (usize, usize) {
         self.lacc_votes
-    }
-
-    /// Time spans of the kept coast and drive segments (diagnostics).
-    pub fn segment_spans(&self) -> (Vec<Span>, Vec<Span>) {
-        let span = |q: &VecDeque<SegmentFit>| q.iter().map(|f| (f.t0, f.t1)).collect();
-        (span(&self.coast_segments), span(&self.drive_segments))
-    }
-
-    /// Learned (coast, drive, downhill profile) segments currently kept.
-    pub fn segment_counts(&self) -> (usize, usize, usize) {
-        (
-            self.coast_segments.len(),
-            self.drive_segments.len(),
-            self.events.len(),
-        )
-    }
-
-    /// Learned downhill profiles as (rise position [m], dip [m/s], peak [m/s], lead [s]).
-    pub fn downhill_profiles(&self) -> Vec<(f64, f64, f64, f64)> {
-        self.events
-            .iter()
-            .map(|e| (e.s_rise, e.dip, e.peak, e.lead_s))
-            .collect()
     }
 
     /// Estimated radar speed noise [m/s].
