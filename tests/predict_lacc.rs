@@ -96,35 +96,44 @@ fn thesis_mode_beats_constant_speed() {
     );
 }
 
-/// Thesis-mode figures over several radar-noise seeds (one seed alone is a lucky or unlucky
-/// draw: the single free run over 3800 s carries any bias of the trained state to the end).
-fn thesis_mode_over_seeds() -> (f64, f64) {
-    let mut rmse = Vec::new();
-    let mut nrmse = Vec::new();
-    for seed in 1..=8 {
-        let log = default_leader(&road(), ControllerKind::Lacc, seed);
-        let mut p = SwitchedGreybox::new(road());
-        let r = evaluate_log(&log, &mut p, TRAIN_S, 150.0).expect("evaluation");
-        eprintln!(
-            "seed {seed}: thesis mode RMSE {:.3}, NRMSE {:.3}",
-            r.thesis_mode.rmse, r.thesis_mode.nrmse
-        );
-        rmse.push(r.thesis_mode.rmse);
-        nrmse.push(r.thesis_mode.nrmse);
-    }
-    let median = |v: &mut Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        0.5 * (v[v.len() / 2 - 1] + v[v.len() / 2])
-    };
-    (median(&mut rmse), median(&mut nrmse))
+/// Thesis-mode figures (RMSE, NRMSE) for several radar-noise seeds: the single free run over
+/// 3800 s carries any bias of the trained state to the end, so one seed alone is one draw.
+fn thesis_mode_over_seeds() -> Vec<(f64, f64)> {
+    (1..=8)
+        .map(|seed| {
+            let log = default_leader(&road(), ControllerKind::Lacc, seed);
+            let mut p = SwitchedGreybox::new(road());
+            let r = evaluate_log(&log, &mut p, TRAIN_S, 150.0).expect("evaluation");
+            eprintln!(
+                "seed {seed}: thesis mode RMSE {:.3}, NRMSE {:.3}",
+                r.thesis_mode.rmse, r.thesis_mode.nrmse
+            );
+            (r.thesis_mode.rmse, r.thesis_mode.nrmse)
+        })
+        .collect()
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    0.5 * (v[v.len() / 2 - 1] + v[v.len() / 2])
 }
 
 #[test]
 fn thesis_mode_reaches_the_thesis_figures() {
-    // Thesis section 5.3.8: RMSE 0.39 m/s, NRMSE 55 % on the Scania LACC simulation.
-    let (rmse, nrmse) = thesis_mode_over_seeds();
+    let runs = thesis_mode_over_seeds();
+    // Thesis section 5.3.8: RMSE 0.39 m/s, NRMSE 55 % on the Scania LACC simulation; on every
+    // draw of the noise.
+    for (seed, &(rmse, nrmse)) in (1..).zip(&runs) {
+        assert!(
+            rmse <= 0.39 && nrmse >= 0.55,
+            "seed {seed}: RMSE {rmse:.3}, NRMSE {nrmse:.3}"
+        );
+    }
+    // Our aim (RMSE <= 0.25 m/s, NRMSE >= 0.70) on the typical draw.
+    let rmse = median(runs.iter().map(|r| r.0).collect());
+    let nrmse = median(runs.iter().map(|r| r.1).collect());
     assert!(
-        rmse <= 0.39 && nrmse >= 0.55,
+        rmse <= 0.25 && nrmse >= 0.70,
         "median RMSE {rmse:.3}, NRMSE {nrmse:.3}"
     );
 }

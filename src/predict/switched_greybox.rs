@@ -815,17 +815,22 @@ impl SwitchedGreybox {
             let mut prev_end = lo;
             while k < hi {
                 let ac = coast.accel(angle(k), e.sqrt());
-                if (e - vcc2).abs() < 1e-9 && ac > 0.0 {
-                    // A downhill bump starts here: integrate free coasting to its peak.
-                    let (mut w, mut w_max, mut kp) = (0.0f64, 0.0f64, k);
+                if e <= vcc2 + 1e-9 && ac > 0.0 {
+                    // A downhill bump starts here (at v_CC, or below it after a climb): integrate free coasting to its peak (`w`). The bump
+                    // ends where the speed the truck really carries on (`carried`) is back at
+                    // v_CC: DHSC brakes the excess above v_DHSC away, else one long descent would
+                    // swallow the next downhill, and its coast, into its tail.
+                    let (mut w, mut carried, mut w_max, mut kp) = (0.0f64, 0.0f64, 0.0f64, k);
                     let mut j = k;
                     while j < hi + ahead {
-                        w += 2.0 * coast.accel(angle(j), m.v_cc) * ds;
+                        let dw = 2.0 * coast.accel(angle(j), m.v_cc) * ds;
+                        w += dw;
+                        carried = (carried + dw).min(vdhsc2 - vcc2);
                         if w > w_max {
                             w_max = w;
                             kp = j;
                         }
-                        if w < 0.0 {
+                        if carried < 0.0 {
                             break;
                         }
                         j += 1;
@@ -839,9 +844,11 @@ impl SwitchedGreybox {
                         )
                     };
                     let dip = predicted_dip(m.rule, m, gain, slope, height, &coast);
-                    if dip > 0.0 {
+                    if dip > m.band {
                         let vd = (m.v_cc - dip).max(1.0);
-                        let target = 0.5 * (vd * vd - vcc2); // negative
+                        // Coasting has to lose this much more than a climb already took
+                        // (negative: start earlier; else coast from the crest on).
+                        let target = 0.5 * (vd * vd - e);
                         let mut acc = 0.0;
                         let mut ks = k;
                         match m.rule {
