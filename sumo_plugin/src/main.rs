@@ -63,6 +63,9 @@ enum Cmd {
         /// Worker threads for the trucks' controllers (default: one per core).
         #[arg(long)]
         threads: Option<usize>,
+        /// SUMO step length and controller period [s].
+        #[arg(long, default_value_t = bench::DEFAULT_STEP_LENGTH_S)]
+        step_length: f64,
     },
 }
 
@@ -188,6 +191,7 @@ fn run() -> anyhow::Result<()> {
             sumo_trucks_per_hour,
             predictor,
             threads,
+            step_length,
         } => {
             if let Some(n) = threads {
                 rayon::ThreadPoolBuilder::new()
@@ -199,6 +203,7 @@ fn run() -> anyhow::Result<()> {
                 cars_per_hour,
                 sumo_trucks_per_hour,
                 predictor,
+                step_length_s: step_length,
                 ..BenchSpec::new(trucks, hours)
             };
             let temp = match out {

@@ -686,6 +686,14 @@ impl Runner {
         let mut busy_s = 0.0;
         cfg.check_types(&sumo.vehicle_type_ids()?)?;
         let dt = sumo.delta_t()?;
+        if cfg.control_period_s + 1e-9 < dt {
+            // The controllers run once per SUMO step at most; a shorter period would be a lie.
+            return Err(RunError::Setup(format!(
+                "control_period_s = {} s is shorter than the SUMO step length ({dt} s) of {}",
+                cfg.control_period_s,
+                cfg.sumocfg.display()
+            )));
+        }
         let end_s = cfg.end_s.unwrap_or(f64::INFINITY);
 
         let mut geometries: HashMap<Vec<String>, Arc<RouteGeometry>> = HashMap::new();
