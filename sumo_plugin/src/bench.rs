@@ -169,11 +169,7 @@ fn set_value(xml: &str, tag: &str, value: &str) -> Result<String, String> {
     let len = xml[at..]
         .find("/>")
         .ok_or_else(|| format!("<{tag} value=...> is not closed"))?;
-    Ok(format!(
-        "{}{open}{value}\"{}",
-        &xml[..at],
-        &xml[at + len..]
-    ))
+    Ok(format!("{}{open}{value}\"{}", &xml[..at], &xml[at + len..]))
 }
 
 /// The `edges` of the `highway` route in a route file.
@@ -338,6 +334,9 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let e = prepare(&spec, dir.path()).unwrap_err().to_string();
         assert!(e.contains("step length"), "{e}");
-        assert!(std::fs::read_dir(dir.path()).unwrap().next().is_none(), "nothing written");
+        assert!(
+            std::fs::read_dir(dir.path()).unwrap().next().is_none(),
+            "nothing written"
+        );
     }
 }
