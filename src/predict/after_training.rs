@@ -52,6 +52,10 @@ impl Predictor for AfterTraining {
         self.inner.estimates()
     }
 
+    fn sample_period_s(&self) -> Option<f64> {
+        self.inner.sample_period_s()
+    }
+
     fn reset(&mut self) {
         self.inner.reset();
         self.last = None;

@@ -242,6 +242,10 @@ impl Predictor for ArxPredictor {
         self.fitted.is_some()
     }
 
+    fn sample_period_s(&self) -> Option<f64> {
+        Some(self.config.dt)
+    }
+
     fn reset(&mut self) {
         self.store.clear();
         self.last = None;

@@ -158,6 +158,13 @@ impl Predictor for AutoPredictor {
         }
     }
 
+    fn sample_period_s(&self) -> Option<f64> {
+        match (self.cc.sample_period_s(), self.lacc.sample_period_s()) {
+            (Some(a), Some(b)) => Some(a.max(b)),
+            (a, b) => a.or(b),
+        }
+    }
+
     fn reset(&mut self) {
         self.cc.reset();
         self.lacc.reset();

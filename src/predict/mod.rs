@@ -10,6 +10,7 @@ pub mod arx;
 pub mod auto;
 pub mod constant;
 pub mod perfect;
+pub mod sampled;
 pub mod switched_arx;
 pub mod switched_greybox;
 
@@ -23,6 +24,7 @@ pub use arx::ArxPredictor;
 pub use auto::AutoPredictor;
 pub use constant::ConstantSpeed;
 pub use perfect::PerfectInformation;
+pub use sampled::SampledEvery;
 pub use switched_arx::SwitchedArx;
 pub use switched_greybox::SwitchedGreybox;
 
@@ -143,6 +145,11 @@ pub trait Predictor: Send {
     fn estimates(&self) -> Estimates {
         Estimates::default()
     }
+    /// The sample period the predictor's models are identified at [s], if it has one; faster
+    /// observations must be thinned to it ([`make`] does, with [`SampledEvery`]).
+    fn sample_period_s(&self) -> Option<f64> {
+        None
+    }
     /// Forget everything learned.
     fn reset(&mut self);
 }
@@ -160,17 +167,24 @@ pub const PREDICTOR_NAMES: [&str; 5] = [
 ];
 
 /// Builds a predictor by name with its default configuration (`perfect` needs the true
-/// trajectory and is built directly with [`PerfectInformation::new`]).
+/// trajectory and is built directly with [`PerfectInformation::new`]). A predictor with a sample
+/// period sees one observation per period however often it is fed.
 pub fn make(name: &str, road: Arc<Road>) -> Result<Box<dyn Predictor>, String> {
-    match name {
-        "constant" => Ok(Box::new(ConstantSpeed::new())),
-        "arx" => Ok(Box::new(ArxPredictor::new(road))),
-        "switched_arx" => Ok(Box::new(SwitchedArx::new(road))),
-        "switched_greybox" => Ok(Box::new(SwitchedGreybox::new(road))),
-        "auto" => Ok(Box::new(AutoPredictor::new(road))),
-        _ => Err(format!(
-            "unknown predictor `{name}`; valid names: {}",
-            PREDICTOR_NAMES.join(", ")
-        )),
-    }
+    let p: Box<dyn Predictor> = match name {
+        "constant" => Box::new(ConstantSpeed::new()),
+        "arx" => Box::new(ArxPredictor::new(road)),
+        "switched_arx" => Box::new(SwitchedArx::new(road)),
+        "switched_greybox" => Box::new(SwitchedGreybox::new(road)),
+        "auto" => Box::new(AutoPredictor::new(road)),
+        _ => {
+            return Err(format!(
+                "unknown predictor `{name}`; valid names: {}",
+                PREDICTOR_NAMES.join(", ")
+            ))
+        }
+    };
+    Ok(match p.sample_period_s() {
+        Some(period) => Box::new(SampledEvery::new(p, period)),
+        None => p,
+    })
 }

@@ -700,6 +700,10 @@ impl Predictor for SwitchedArx {
         }
     }
 
+    fn sample_period_s(&self) -> Option<f64> {
+        Some(self.config.dt)
+    }
+
     fn reset(&mut self) {
         self.store.clear();
         self.last = None;

@@ -1295,6 +1295,11 @@ impl Predictor for SwitchedGreybox {
         }
     }
 
+    /// Its windows and history are counted in samples of about 1 s.
+    fn sample_period_s(&self) -> Option<f64> {
+        Some(1.0)
+    }
+
     fn reset(&mut self) {
         *self = Self::with_config(self.road.clone(), self.config);
     }

@@ -251,9 +251,6 @@ fn hilly20_mpc_followers_are_safe_with_and_without_the_predictor() {
 /// The issue asks for less fuel with the predictor. Both runs are deterministic (same routes and
 /// seed), so no tolerance for noise is needed.
 #[test]
-#[ignore = "regressed: the predictor followers use 1.37 % more fuel than the constant-speed \
-            baseline since the grey box's kernel set-speed estimate (-0.06 % before it, -0.46 % \
-            before this session's MPC changes); issue 6"]
 fn hilly20_predictor_followers_use_less_fuel_than_constant_speed() {
     let (pred, cs) = hilly20_mpc_runs();
     let fuel = |ts: &[TruckSummary]| ts.iter().map(|t| t.fuel_model_g).sum::<f64>();

@@ -118,8 +118,6 @@ def test_mpc_followers_are_safe_with_and_without_the_predictor(mpc_runs):
     assert any(t["predictor_trained_s"] > 0 for t in pred)
 
 
-@pytest.mark.xfail(strict=True, reason="regressed: predictor followers use 1.37 % more fuel than the "
-                   "constant-speed baseline since the grey box's kernel set-speed estimate; issue 6")
 def test_predictor_followers_use_less_fuel_than_constant_speed(mpc_runs):
     pred, cs = mpc_runs
     fuel_pred = sum(t["fuel_model_g"] for t in pred)
