@@ -318,6 +318,41 @@ fn lost_target_beyond_the_hold_falls_back_and_says_so() {
 }
 
 #[test]
+fn a_target_never_seen_holds_the_speed_instead_of_braking() {
+    let road = Arc::new(RoadBuilder::new("flat", 10.0).flat(4000.0).build());
+    let clk = clock(60.0, 3000.0);
+    let mut cc = CruiseControl::new(SetSpeeds::default());
+    let leader = leader_run(&road, &mut cc, &clk);
+    // Blind from the first sample: the follower cannot tell "no leader" from "not seen yet".
+    let sensors = SensorConfig {
+        dropouts: vec![(0.0, 100.0)],
+        ..SensorConfig::default()
+    };
+    let params = presets::vecto40t();
+    let mut mpc = MpcFollower::new(
+        MpcConfig::default(),
+        Box::new(ConstantSpeed::new()),
+        Arc::clone(&road),
+        &params,
+    );
+    let v0 = 80.0 / 3.6;
+    let start = FollowerStart {
+        params,
+        gap_m: DESIRED_GAP,
+        v0,
+        control_dt: 0.1,
+    };
+    let run = run_follower(&road, &leader, &start, &mut mpc, &sensors, 3, &clk);
+    assert!(run.samples.iter().all(|s| !s.radar.target_present));
+    assert_eq!(mpc.status().fallback, Some(FallbackReason::TargetLost));
+    // A lost-target law (0.5 m/s^2) would have stopped the truck within the minute; holding the speed
+    // leaves only the speed controller's ripple on flat road.
+    let v_end = run.samples.last().unwrap().own.v;
+    assert!((v_end - v0).abs() < 0.3, "{v_end} vs {v0}");
+    assert_eq!(run.totals.collisions, 0);
+}
+
+#[test]
 fn accessors_expose_plan_and_prediction() {
     let road = Arc::new(hilly_road());
     let clk = clock(300.0, 8000.0);

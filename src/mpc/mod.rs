@@ -736,6 +736,9 @@ impl MpcFollower {
             None if self.last_gap_m > c.lost_far_gap_m => {
                 (0.3 * (c.v_max_mps - v)).clamp(-c.lost_target_decel_mps2, 0.5)
             }
+            // Nothing seen yet: no leader to slow down for (braking here stopped trucks on the
+            // motorway), and none known to catch up with: hold the speed.
+            None if self.last_gap_m.is_nan() => 0.0,
             None => -c.lost_target_decel_mps2,
         };
         let alpha = road.angle(input.gps.position_m);
