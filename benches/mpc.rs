@@ -105,38 +105,56 @@ fn bench(c: &mut Criterion) {
         );
     }
     eprintln!("{} recorded instances", instances.len());
+    // One step of each variant, and of the default with every instance solved as the full
+    // problem (no fast problem first: the same optimum, see `mpc::qp`).
+    let timed = [
+        ("plain_full_resolution", &variants[0].1, true),
+        ("default_full_problem", &variants[1].1, false),
+        ("fast_default", &variants[1].1, true),
+    ];
     let mut medians = Vec::new();
-    for (name, cfg) in &variants {
+    for &(name, cfg, fast_first) in &timed {
         let mut qp = qp_for(cfg);
+        qp.set_fast_first(fast_first);
+        let mut iterations = 0u64;
         let mut ms: Vec<f64> = instances
             .iter()
             .map(|inst| {
                 let t = Instant::now();
                 let r = qp.solve(inst, &road);
                 assert!(r.status.usable(), "{name}: {:?}", r.status);
+                iterations += u64::from(r.iterations);
                 t.elapsed().as_secs_f64() * 1e3
             })
             .collect();
         ms.sort_by(f64::total_cmp);
         medians.push(percentile(&ms, 0.5));
         eprintln!(
-            "one step {name:>22}: {} variables, median {:.3} ms, p99 {:.3} ms",
+            "one step {name:>22}: {} variables, {} rows, median {:.3} ms, p99 {:.3} ms, \
+             {:.2} iterations",
             qp.n_variables(),
+            qp.n_constraints(),
             percentile(&ms, 0.5),
-            percentile(&ms, 0.99)
+            percentile(&ms, 0.99),
+            iterations as f64 / instances.len() as f64
         );
     }
     // The machine may be shared: the ratio of the two medians, measured back to back, is the
     // figure that carries over.
     eprintln!(
         "median plain / fast: {:.1}x",
-        medians[0] / medians[1].max(1e-12)
+        medians[0] / medians[2].max(1e-12)
+    );
+    eprintln!(
+        "median full problem only / fast problem first: {:.2}x",
+        medians[1] / medians[2].max(1e-12)
     );
     let mut group = c.benchmark_group("mpc_step_n150");
-    for (name, cfg) in &variants {
+    for &(name, cfg, fast_first) in &timed {
         let mut qp = qp_for(cfg);
+        qp.set_fast_first(fast_first);
         let mut k = 0;
-        group.bench_function(*name, |b| {
+        group.bench_function(name, |b| {
             b.iter(|| {
                 k = (k + 1) % instances.len();
                 qp.solve(&instances[k], &road).status

@@ -83,7 +83,13 @@ fn assert_safe_and_ordered(r: &CompareReport) {
     }
     let fuel = |mode| r.mode(mode).fuel_kg;
     assert!(fuel(Mode::Constant) > fuel(Mode::Predictor), "{text}");
-    assert!(fuel(Mode::Predictor) > fuel(Mode::Perfect), "{text}");
+    // Perfect information is at least as good as the predictor, up to the MPC's own
+    // resolution: its coarse grid may move closed-loop fuel by 0.1 % from the full 1 s grid
+    // (tests/mpc.rs), and behind a CC leader the predictor comes that close.
+    assert!(
+        fuel(Mode::Predictor) > fuel(Mode::Perfect) * (1.0 - 1e-3),
+        "{text}"
+    );
     // Only perfect information sees the true future: the others start every prediction from
     // a radar speed with 0.125 m/s noise (the scenarios' radar_speed_std), so they cannot come
     // near zero error, and the predictor must beat constant speed.

@@ -40,16 +40,35 @@
 //! - slack: `w_slack_lin h e + w_slack_quad h e^2`;
 //! - terminal: `w_terminal_speed (v_N - v_leader,N)^2 + w_terminal_gap (gap_N - d_des)^2`.
 //!
-//! The sparsity pattern of `P` and `A` is built once; later instances only overwrite numbers
-//! (`update_A`, `update_q`, `update_b`; `P` is constant), so clarabel keeps its equilibration,
-//! its KKT structure and the symbolic (AMD) factorisation. Clarabel 0.10 is an interior-point
-//! solver without a warm start from a previous primal-dual point, so there is none.
+//! Fast problem first, full problem when needed: the QP above (the full problem) is only solved
+//! when the optimum of a smaller one is not also its optimum. The fast problem has a hard minimum
+//! gap and no slack variables, and drops `B <= B_max` and `v >= 0` (in closed loop on a hilly
+//! road they bound practically no instance; `v <= v_max` and `Fp <= Fp_max` do bind and stay).
+//! Its optimum solves the full problem when it keeps the dropped bounds and no minimum-gap
+//! multiplier exceeds `w_slack_lin h` (then `e = 0`, with the difference as the multiplier of
+//! `e >= 0`, satisfies the full problem's optimality conditions); otherwise, or when the fast
+//! problem is infeasible or fails, the full problem is solved. Per interval the fast problem has
+//! 4 variables, 2 equalities and 5 inequalities against 5, 2 and 8: at N = 64 a KKT dimension of
+//! 704 instead of 960, and about three interior-point iterations fewer.
+//!
+//! Forces below `FORCE_RESOLUTION_KN` (1 N) are reported as zero. When the plan coasts
+//! (`Fp = B = 0`, about a third of the steps on a hilly road) the interior-point optimum leaves
+//! both forces a residual of about 1e-7 kN, so the net force is about `+-1e-4 N` with a sign
+//! that depends on the last digits of the iteration. The truck's fuel map jumps at zero torque
+//! (cut-off at or below it, the zero-torque fuel just above), so without the threshold that sign
+//! decided whether a coasting step burnt fuel, and any change of the formulation (this one, or
+//! another tolerance) moved the closed-loop fuel by tenths of a percent on the same trajectory.
+//!
+//! The sparsity patterns of `P` and `A` are built once per problem; later instances only
+//! overwrite numbers (`update_A`, `update_q`, `update_b`; `P` is constant), so clarabel keeps its
+//! equilibration, its KKT structure and the symbolic (AMD) factorisation. Clarabel 0.10 is an
+//! interior-point solver without a warm start from a previous primal-dual point, so there is none.
 //!
 //! Where a solve spends its time (timers around one step at N = 64 on recorded instances):
-//! assembly about 3 %, clarabel's interior-point loop the rest, about 16 iterations, each a
-//! numeric LDL refactorisation of the KKT matrix and two solves with it. With clarabel's default
-//! iterative refinement the solves cost more than the factorisation, so the fast configuration
-//! switches refinement off ([`QpSettings::refine_kkt`]), halving the step.
+//! assembly about 3 %, clarabel's interior-point loop the rest, about 13 iterations of the fast
+//! problem, each a numeric LDL refactorisation of the KKT matrix and two solves with it. With
+//! clarabel's default iterative refinement the solves cost more than the factorisation, so the
+//! fast configuration switches refinement off ([`QpSettings::refine_kkt`]), halving the step.
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::time::Instant;
@@ -64,15 +83,58 @@ use serde::{Deserialize, Serialize};
 use crate::road::Road;
 use crate::vehicle::TruckParams;
 
-/// Number of decision variables per interval.
-const NV: usize = 5;
 const FP: usize = 0;
 const BR: usize = 1;
 const V: usize = 2;
 const Z: usize = 3;
+/// Slack slot (full problem only).
 const E: usize = 4;
-/// Inequality rows per interval.
-const NI: usize = 8;
+/// Forces below this are zero [kN] (see the module docs): far above the residual an
+/// interior-point optimum leaves a force at its bound 0 (about 1e-7 kN), far below any force
+/// that matters for driving (1 N is 2.5e-5 m/s^2 on 40 t).
+const FORCE_RESOLUTION_KN: f64 = 1e-3;
+/// A bound dropped from the fast problem counts as broken beyond this [kN, m/s].
+const DROPPED_BOUND_TOL: f64 = 1e-4;
+
+/// Which of the two problems a solver holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Layout {
+    /// The full problem: soft minimum gap with its slack variable, all bounds. Otherwise the
+    /// fast one: hard minimum gap, no slack, no `B <= B_max`, no `v >= 0`.
+    full: bool,
+}
+
+impl Layout {
+    const FAST: Layout = Layout { full: false };
+    const FULL: Layout = Layout { full: true };
+
+    /// Decision variables per interval.
+    fn nv(self) -> usize {
+        if self.full {
+            5
+        } else {
+            4
+        }
+    }
+
+    /// Inequality rows per interval.
+    fn ni(self) -> usize {
+        if self.full {
+            8
+        } else {
+            5
+        }
+    }
+
+    /// The minimum-gap row among an interval's inequality rows.
+    fn gap_row(self) -> usize {
+        if self.full {
+            5
+        } else {
+            3
+        }
+    }
+}
 
 /// Weights of the cost (units: kJ per unit of the penalised quantity, see the module docs).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -385,28 +447,67 @@ struct Stage {
     b_max: f64,
 }
 
-/// The follower QP with its persistent solver.
-pub struct MpcQp {
-    grid: Grid,
-    settings: QpSettings,
-    params: TruckParams,
+/// Primal solution and the multipliers of the rows (clarabel's `z`, unscaled).
+#[derive(Default)]
+struct Solution {
+    x: Vec<f64>,
+    z: Vec<f64>,
+}
+
+/// A persistent clarabel solver for one layout, with the sparsity patterns it was built on.
+struct Persistent {
     p_pattern: Option<Pattern>,
     a_pattern: Option<Pattern>,
     cones: Vec<SupportedConeT<f64>>,
     solver: Option<DefaultSolver<f64>>,
 }
 
+impl Persistent {
+    fn new(n: usize, layout: Layout) -> Persistent {
+        Persistent {
+            p_pattern: None,
+            a_pattern: None,
+            cones: vec![ZeroConeT(2 * n), NonnegativeConeT(layout.ni() * n)],
+            solver: None,
+        }
+    }
+}
+
+/// The follower QP with its persistent solvers: the fast problem, and the full one for the
+/// instances whose fast optimum is not the full one.
+pub struct MpcQp {
+    grid: Grid,
+    settings: QpSettings,
+    params: TruckParams,
+    fast_first: bool,
+    fast: Persistent,
+    full: Persistent,
+}
+
 impl MpcQp {
     pub fn new(grid: Grid, settings: QpSettings, params: TruckParams) -> MpcQp {
         let n = grid.steps();
         MpcQp {
-            cones: vec![ZeroConeT(2 * n), NonnegativeConeT(NI * n)],
             grid,
             settings,
             params,
-            p_pattern: None,
-            a_pattern: None,
-            solver: None,
+            fast_first: true,
+            fast: Persistent::new(n, Layout::FAST),
+            full: Persistent::new(n, Layout::FULL),
+        }
+    }
+
+    /// Whether the fast problem is tried first (the default). Off, every instance is solved as
+    /// the full problem: the same optimum (see the module docs), slower; for measurements.
+    pub fn set_fast_first(&mut self, on: bool) {
+        self.fast_first = on;
+    }
+
+    fn first_layout(&self) -> Layout {
+        if self.fast_first {
+            Layout::FAST
+        } else {
+            Layout::FULL
         }
     }
 
@@ -414,27 +515,14 @@ impl MpcQp {
         &self.grid
     }
 
+    /// Variables of the problem solved first (the fast one unless switched off).
     pub fn n_variables(&self) -> usize {
-        NV * self.grid.steps()
+        self.first_layout().nv() * self.grid.steps()
     }
 
+    /// Rows of the problem solved first (the fast one unless switched off).
     pub fn n_constraints(&self) -> usize {
-        (2 + NI) * self.grid.steps()
-    }
-
-    fn clarabel_settings(&self) -> DefaultSettings<f64> {
-        let tol = self.settings.tolerance;
-        DefaultSettingsBuilder::default()
-            .verbose(false)
-            .presolve_enable(false)
-            .max_iter(self.settings.max_iter)
-            .tol_gap_abs(tol)
-            .tol_gap_rel(tol)
-            .tol_feas(tol)
-            .tol_ktratio(tol.max(1e-6))
-            .iterative_refinement_enable(self.settings.refine_kkt)
-            .build()
-            .unwrap_or_default()
+        (2 + self.first_layout().ni()) * self.grid.steps()
     }
 
     fn check(&self, inst: &QpInstance) -> bool {
@@ -507,17 +595,18 @@ impl MpcQp {
         out
     }
 
-    fn assemble(&self, inst: &QpInstance, og: &OnGrid, road: &Road) -> Assembled {
+    /// The problem data of one layout.
+    fn assemble(&self, inst: &QpInstance, og: &OnGrid, st: &[Stage], lay: Layout) -> Assembled {
         let g = &self.grid;
         let n = g.steps();
         let w = &self.settings.weights;
-        let st = self.stages(inst, og, road);
-        let nx = NV * n;
+        let (nv, ni) = (lay.nv(), lay.ni());
+        let nx = nv * n;
         let mut p = Triplets::default();
         let mut a = Triplets::default();
         let mut q = vec![0.0; nx];
-        let mut b = vec![0.0; (2 + NI) * n];
-        let x = |k: usize, slot: usize| NV * k + slot;
+        let mut b = vec![0.0; (2 + ni) * n];
+        let x = |k: usize, slot: usize| nv * k + slot;
         let d_des = self.settings.desired_gap_m;
         let d_min = self.settings.min_gap_m;
         let v0 = inst.v0.max(0.0);
@@ -551,28 +640,47 @@ impl MpcQp {
                 a.push(r_p, x(k - 1, V), -0.5 * h);
             }
             // --- Inequalities (A x <= b).
-            let r = 2 * n + NI * k;
+            let r = 2 * n + ni * k;
             let tau = g.tau[k + 1];
             let v_cap = self.settings.v_max_mps.max(inst.v0 - 2.0 * tau);
-            let bounds = [
-                (FP, 1.0, sg.f_max),
-                (FP, -1.0, 0.0),
-                (BR, 1.0, sg.b_max),
-                (BR, -1.0, 0.0),
-                (E, -1.0, 0.0),
-            ];
-            for (i, &(slot, coef, bound)) in bounds.iter().enumerate() {
-                a.push(r + i, x(k, slot), coef);
+            // Rows `A x <= b` as (slot, coefficient) terms and bound; the full problem's in the
+            // order they had before the fast problem existed, so that it is the same problem.
+            let gap_row = (
+                if lay.full {
+                    &[(Z, 1.0), (E, -1.0)][..]
+                } else {
+                    &[(Z, 1.0)][..]
+                },
+                og.leader_safe_s[k + 1] - inst.s0 - d_min - c[k + 1],
+            );
+            let rows: Vec<(&[(usize, f64)], f64)> = if lay.full {
+                vec![
+                    (&[(FP, 1.0)], sg.f_max),
+                    (&[(FP, -1.0)], 0.0),
+                    (&[(BR, 1.0)], sg.b_max),
+                    (&[(BR, -1.0)], 0.0),
+                    (&[(E, -1.0)], 0.0),
+                    gap_row,
+                    (&[(V, -1.0)], 0.0),
+                    (&[(V, 1.0)], v_cap),
+                ]
+            } else {
+                vec![
+                    (&[(FP, 1.0)], sg.f_max),
+                    (&[(FP, -1.0)], 0.0),
+                    (&[(BR, -1.0)], 0.0),
+                    gap_row,
+                    (&[(V, 1.0)], v_cap),
+                ]
+            };
+            debug_assert_eq!(rows.len(), ni);
+            debug_assert_eq!(rows[lay.gap_row()].1, gap_row.1);
+            for (i, &(terms, bound)) in rows.iter().enumerate() {
+                for &(slot, coef) in terms {
+                    a.push(r + i, x(k, slot), coef);
+                }
                 b[r + i] = bound;
             }
-            // Minimum gap: p - e <= safe - s0 - d_min with p = z + c.
-            a.push(r + 5, x(k, Z), 1.0);
-            a.push(r + 5, x(k, E), -1.0);
-            b[r + 5] = og.leader_safe_s[k + 1] - inst.s0 - d_min - c[k + 1];
-            a.push(r + 6, x(k, V), -1.0);
-            b[r + 6] = 0.0;
-            a.push(r + 7, x(k, V), 1.0);
-            b[r + 7] = v_cap;
 
             // --- Cost.
             q[x(k, FP)] += w.fuel * h * sg.vbar;
@@ -593,8 +701,10 @@ impl MpcQp {
             p.push_sym(x(k, Z), x(k, Z), 2.0 * wg);
             p.push_sym(x(k, V), x(k, V), 2.0 * wv);
             q[x(k, V)] += -2.0 * wv * og.leader_v[k + 1];
-            q[x(k, E)] += w.slack_lin * h;
-            p.push_sym(x(k, E), x(k, E), 2.0 * w.slack_quad * h);
+            if lay.full {
+                q[x(k, E)] += w.slack_lin * h;
+                p.push_sym(x(k, E), x(k, E), 2.0 * w.slack_quad * h);
+            }
             // Smoothness of the net force u = Fp - B.
             let net = [(FP, 1.0), (BR, -1.0)];
             if k == 0 {
@@ -627,32 +737,59 @@ impl MpcQp {
     /// Solves one instance. Never panics: every failure is a [`QpStatus`].
     pub fn solve(&mut self, inst: &QpInstance, road: &Road) -> QpResult {
         let start = Instant::now();
-        let fail = |status, start: Instant| QpResult {
+        let fail = |status, iterations, start: Instant| QpResult {
             status,
             solve_ms: start.elapsed().as_secs_f64() * 1e3,
-            iterations: 0,
+            iterations,
             plan: None,
         };
         if !self.check(inst) {
-            return fail(QpStatus::BadInput, start);
+            return fail(QpStatus::BadInput, 0, start);
         }
         let og = self.on_grid(inst);
-        let asm = self.assemble(inst, &og, road);
-        if !(asm.q.iter().chain(&asm.b).all(|x| x.is_finite())
-            && asm.a.v.iter().chain(&asm.p.v).all(|x| x.is_finite()))
-        {
-            return fail(QpStatus::BadInput, start);
-        }
-        let outcome = catch_unwind(AssertUnwindSafe(|| self.solve_assembled(&asm)));
-        let (status, iterations, x) = match outcome {
-            Ok(r) => r,
-            Err(_) => {
-                self.solver = None;
-                return fail(QpStatus::SolverPanic, start);
-            }
+        let st = self.stages(inst, &og, road);
+        let layouts: &[Layout] = if self.fast_first {
+            &[Layout::FAST, Layout::FULL]
+        } else {
+            &[Layout::FULL]
         };
+        let mut iterations = 0;
+        let mut solution = None;
+        for &lay in layouts {
+            let asm = self.assemble(inst, &og, &st, lay);
+            if !(asm.q.iter().chain(&asm.b).all(|x| x.is_finite())
+                && asm.a.v.iter().chain(&asm.p.v).all(|x| x.is_finite()))
+            {
+                return fail(QpStatus::BadInput, iterations, start);
+            }
+            let persistent = if lay.full {
+                &mut self.full
+            } else {
+                &mut self.fast
+            };
+            let settings = &self.settings;
+            let nx = lay.nv() * self.grid.steps();
+            let outcome = catch_unwind(AssertUnwindSafe(|| {
+                solve_assembled(persistent, settings, nx, &asm)
+            }));
+            let (status, its, sol) = match outcome {
+                Ok(r) => r,
+                Err(_) => {
+                    persistent.solver = None;
+                    return fail(QpStatus::SolverPanic, iterations, start);
+                }
+            };
+            iterations += its;
+            let done = lay.full || (status.usable() && self.fast_is_full(&st, &sol));
+            solution = Some((status, lay, sol.x));
+            if done {
+                break;
+            }
+        }
+        let (status, lay, x) =
+            solution.unwrap_or((QpStatus::NumericalError, Layout::FULL, Vec::new()));
         let solve_ms = start.elapsed().as_secs_f64() * 1e3;
-        let plan = status.usable().then(|| self.plan(inst, &og, &x));
+        let plan = status.usable().then(|| self.plan(inst, &og, lay, &x));
         QpResult {
             status,
             solve_ms,
@@ -661,48 +798,32 @@ impl MpcQp {
         }
     }
 
-    fn solve_assembled(&mut self, asm: &Assembled) -> (QpStatus, u32, Vec<f64>) {
-        let nx = self.n_variables();
-        let m = self.n_constraints();
-        let updated = match (&mut self.solver, &self.a_pattern, &self.p_pattern) {
-            (Some(solver), Some(ap), Some(_)) if ap.slot.len() == asm.a.v.len() => {
-                let a_nz = ap.values(&asm.a.v);
-                solver.update_A(&a_nz).is_ok()
-                    && solver.update_q(&asm.q).is_ok()
-                    && solver.update_b(&asm.b).is_ok()
-            }
-            _ => false,
-        };
-        if !updated {
-            let pp = Pattern::new(nx, nx, &asm.p.ij);
-            let ap = Pattern::new(m, nx, &asm.a.ij);
-            let pm = pp.matrix(&asm.p.v);
-            let am = ap.matrix(&asm.a.v);
-            self.solver = Some(DefaultSolver::new(
-                &pm,
-                &asm.q,
-                &am,
-                &asm.b,
-                &self.cones,
-                self.clarabel_settings(),
-            ));
-            self.p_pattern = Some(pp);
-            self.a_pattern = Some(ap);
-        }
-        let Some(solver) = self.solver.as_mut() else {
-            return (QpStatus::NumericalError, 0, Vec::new());
-        };
-        solver.solve();
-        let sol = &solver.solution;
-        (
-            QpStatus::from_clarabel(sol.status),
-            sol.iterations,
-            sol.x.clone(),
-        )
+    /// Whether the fast optimum is the full problem's: it keeps the bounds the fast problem
+    /// drops, and no minimum-gap multiplier exceeds the slack's linear weight (then the slack
+    /// stays 0 in the full problem: its bound `e >= 0` takes the difference as multiplier).
+    fn fast_is_full(&self, st: &[Stage], sol: &Solution) -> bool {
+        let lay = Layout::FAST;
+        let (nv, ni, n) = (lay.nv(), lay.ni(), st.len());
+        let w_slack = self.settings.weights.slack_lin;
+        st.iter()
+            .zip(&self.grid.h)
+            .enumerate()
+            .all(|(k, (sg, &h))| {
+                let at = |slot: usize| sol.x.get(nv * k + slot).copied().unwrap_or(0.0);
+                let gap_multiplier = sol
+                    .z
+                    .get(2 * n + ni * k + lay.gap_row())
+                    .copied()
+                    .unwrap_or(f64::INFINITY);
+                at(BR) <= sg.b_max + DROPPED_BOUND_TOL
+                    && at(V) >= -DROPPED_BOUND_TOL
+                    && gap_multiplier <= w_slack * h
+            })
     }
 
-    fn plan(&self, inst: &QpInstance, og: &OnGrid, x: &[f64]) -> QpPlan {
+    fn plan(&self, inst: &QpInstance, og: &OnGrid, lay: Layout, x: &[f64]) -> QpPlan {
         let n = self.grid.steps();
+        let nv = lay.nv();
         let mut plan = QpPlan {
             tau: self.grid.tau.clone(),
             v: Vec::with_capacity(n + 1),
@@ -716,15 +837,89 @@ impl MpcQp {
         plan.p.push(0.0);
         plan.gap.push(og.leader_rear_s[0] - inst.s0);
         for k in 0..n {
-            let at = |slot: usize| x.get(NV * k + slot).copied().unwrap_or(0.0);
-            plan.traction_n.push(at(FP).max(0.0) * 1000.0);
-            plan.brake_n.push(at(BR).max(0.0) * 1000.0);
+            let at = |slot: usize| x.get(nv * k + slot).copied().unwrap_or(0.0);
+            plan.traction_n.push(resolved(at(FP)) * 1000.0);
+            plan.brake_n.push(resolved(at(BR)) * 1000.0);
             plan.v.push(at(V));
             let pos = at(Z) + og.leader_rear_s[k + 1] - inst.s0 - self.settings.desired_gap_m;
             plan.p.push(pos);
             plan.gap.push(self.settings.desired_gap_m - at(Z));
-            plan.max_slack_m = plan.max_slack_m.max(at(E));
+            if lay.full {
+                plan.max_slack_m = plan.max_slack_m.max(at(E));
+            }
         }
         plan
     }
+}
+
+/// A force variable of the solution [kN], zero below the solver's resolution.
+fn resolved(f: f64) -> f64 {
+    if f < FORCE_RESOLUTION_KN {
+        0.0
+    } else {
+        f
+    }
+}
+
+/// Updates the persistent solver with new data (or builds it on the first call, or when the
+/// pattern does not match) and solves. `P` is the same for every instance of a layout.
+fn solve_assembled(
+    ps: &mut Persistent,
+    settings: &QpSettings,
+    nx: usize,
+    asm: &Assembled,
+) -> (QpStatus, u32, Solution) {
+    let updated = match (&mut ps.solver, &ps.a_pattern, &ps.p_pattern) {
+        (Some(solver), Some(ap), Some(_)) if ap.slot.len() == asm.a.v.len() => {
+            let a_nz = ap.values(&asm.a.v);
+            solver.update_A(&a_nz).is_ok()
+                && solver.update_q(&asm.q).is_ok()
+                && solver.update_b(&asm.b).is_ok()
+        }
+        _ => false,
+    };
+    if !updated {
+        let pp = Pattern::new(nx, nx, &asm.p.ij);
+        let ap = Pattern::new(asm.b.len(), nx, &asm.a.ij);
+        let pm = pp.matrix(&asm.p.v);
+        let am = ap.matrix(&asm.a.v);
+        ps.solver = Some(DefaultSolver::new(
+            &pm,
+            &asm.q,
+            &am,
+            &asm.b,
+            &ps.cones,
+            clarabel_settings(settings),
+        ));
+        ps.p_pattern = Some(pp);
+        ps.a_pattern = Some(ap);
+    }
+    let Some(solver) = ps.solver.as_mut() else {
+        return (QpStatus::NumericalError, 0, Solution::default());
+    };
+    solver.solve();
+    let sol = &solver.solution;
+    (
+        QpStatus::from_clarabel(sol.status),
+        sol.iterations,
+        Solution {
+            x: sol.x.clone(),
+            z: sol.z.clone(),
+        },
+    )
+}
+
+fn clarabel_settings(settings: &QpSettings) -> DefaultSettings<f64> {
+    let tol = settings.tolerance;
+    DefaultSettingsBuilder::default()
+        .verbose(false)
+        .presolve_enable(false)
+        .max_iter(settings.max_iter)
+        .tol_gap_abs(tol)
+        .tol_gap_rel(tol)
+        .tol_feas(tol)
+        .tol_ktratio(tol.max(1e-6))
+        .iterative_refinement_enable(settings.refine_kkt)
+        .build()
+        .unwrap_or_default()
 }
