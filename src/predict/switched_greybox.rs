@@ -816,10 +816,11 @@ impl SwitchedGreybox {
             while k < hi {
                 let ac = coast.accel(angle(k), e.sqrt());
                 if e <= vcc2 + 1e-9 && ac > 0.0 {
-                    // A downhill bump starts here (at v_CC, or below it after a climb): integrate free coasting to its peak (`w`). The bump
-                    // ends where the speed the truck really carries on (`carried`) is back at
-                    // v_CC: DHSC brakes the excess above v_DHSC away, else one long descent would
-                    // swallow the next downhill, and its coast, into its tail.
+                    // A downhill bump starts here (at v_CC, or below it after a climb): integrate
+                    // free coasting to its peak (`w`). The bump ends where the speed the truck
+                    // really carries on (`carried`) is back at v_CC: DHSC brakes the excess above
+                    // v_DHSC away, else one long descent would swallow the next downhill, and its
+                    // coast, into its tail.
                     let (mut w, mut carried, mut w_max, mut kp) = (0.0f64, 0.0f64, 0.0f64, k);
                     let mut j = k;
                     while j < hi + ahead {

@@ -814,12 +814,8 @@ impl Runner {
                 let fuel_sumo_gps = sumo.fuel_mg_per_s(id)? / 1000.0;
                 c.fuel_sumo_g += fuel_sumo_gps * dt;
 
-                // SUMO may report a leader beyond the distance asked for. What the radar cannot
-                // see is no target: an MPC follower built for it never sees it and brakes for a
-                // leader lost at close range, to a standstill on the motorway.
-                let leader = sumo
-                    .leader(id, cfg.radar_range_m)?
-                    .filter(|l| l.gap_m <= cfg.radar_range_m);
+                // Only a leader within radar range is a target (see `Sumo::leader`).
+                let leader = sumo.leader(id, cfg.radar_range_m)?;
                 let truth = match &leader {
                     Some(l) => Some((l.gap_m, sumo.speed(&l.id)? - v_sumo)),
                     None => None,

@@ -247,7 +247,9 @@ impl Sumo {
         Ok(unsafe { owned_list(out, n) })
     }
 
-    /// The vehicle ahead within `range_m`, with the bumper-to-bumper gap.
+    /// The vehicle ahead within `range_m`, with the bumper-to-bumper gap. SUMO's `getLeader` may
+    /// return one farther than the distance asked for (it looks to the end of the lanes it
+    /// scans); that one is not within range and is not returned.
     pub fn leader(&self, veh: &str, range_m: f64) -> Result<Option<Leader>> {
         let id = c(veh)?;
         let mut found = 0;
@@ -261,11 +263,8 @@ impl Sumo {
             return Ok(None);
         }
         let leader = unsafe { owned(out) };
-        let min_gap = self.min_gap(veh)?;
-        Ok(Some(Leader {
-            id: leader,
-            gap_m: gap + min_gap,
-        }))
+        let gap_m = gap + self.min_gap(veh)?;
+        Ok((gap_m <= range_m).then_some(Leader { id: leader, gap_m }))
     }
 
     pub fn set_speed(&mut self, veh: &str, speed: f64) -> Result<()> {
