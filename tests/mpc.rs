@@ -220,20 +220,32 @@ fn leader_emergency_braking_from_80_kmh_gives_no_collision() {
     let leader = emergency_leader(&road, 60.0, &clk);
     let v_end = leader.samples.last().unwrap().v;
     assert!(v_end < 0.1, "the leader stops ({v_end} m/s)");
-    for predictor in [
-        Box::new(ConstantSpeed::new()) as Box<dyn Predictor>,
-        perfect(&leader),
+    // With a solve latency, the plans built before the braking began are stale when they
+    // start: the radar contradicts them and the QP is solved again at once.
+    for (predictor, latency) in [
+        (Box::new(ConstantSpeed::new()) as Box<dyn Predictor>, 0.0),
+        (perfect(&leader), 0.0),
+        (Box::new(ConstantSpeed::new()), 0.5),
     ] {
-        let name = predictor.name();
+        let name = format!("{} (latency {latency} s)", predictor.name());
+        let config = MpcConfig {
+            solve_latency_s: latency,
+            ..MpcConfig::default()
+        };
         let (run, mpc) = follow(
             &road,
             &leader,
-            MpcConfig::default(),
+            config,
             predictor,
             &SensorConfig::default(),
             &clk,
         );
-        eprintln!("{}", describe(name, &run, &mpc));
+        eprintln!(
+            "{}, stale plans {}",
+            describe(&name, &run, &mpc),
+            mpc.stale_plans()
+        );
+        assert_eq!(mpc.stale_plans() > 0, latency > 0.0, "{name}");
         assert_eq!(run.totals.collisions, 0, "{name}");
         // The emergency law aims to stop `emergency_floor_m` behind a braking leader.
         let floor = mpc.config().emergency_floor_m;
@@ -390,4 +402,164 @@ fn accessors_expose_plan_and_prediction() {
     }
     assert!(mpc.status().solve_ms > 0.0);
     assert_eq!(mpc.name(), "mpc");
+}
+
+/// Runs the inner follower's pending solve right after every command, as a simulator that
+/// overlaps the solves with its own step does.
+struct SolveEagerly(MpcFollower);
+
+impl FollowerController for SolveEagerly {
+    fn name(&self) -> &'static str {
+        "mpc_eager"
+    }
+
+    fn command(
+        &mut self,
+        input: &leadpredict::follow::FollowerInput,
+        truck: &Truck,
+        road: &Road,
+        dt: f64,
+    ) -> Command {
+        let cmd = self.0.command(input, truck, road, dt);
+        self.0.solve_pending();
+        cmd
+    }
+}
+
+#[test]
+fn a_solve_latency_keeps_the_gap_and_the_fuel_whenever_the_solve_runs() {
+    let road = Arc::new(hilly_road());
+    let clk = clock(3000.0, road.length() - 500.0);
+    let mut cc = CruiseControl::new(SetSpeeds::default());
+    let leader = leader_run(&road, &mut cc, &clk);
+    let sensors = SensorConfig::default();
+    let cfg = MpcConfig::default();
+    let late = MpcConfig {
+        solve_latency_s: 0.5,
+        ..cfg.clone()
+    };
+    let (now, mpc_now) = follow(&road, &leader, cfg, perfect(&leader), &sensors, &clk);
+    let (lazy, mpc_lazy) = follow(
+        &road,
+        &leader,
+        late.clone(),
+        perfect(&leader),
+        &sensors,
+        &clk,
+    );
+    let params = presets::vecto40t();
+    let mut eager = SolveEagerly(MpcFollower::new(
+        late.clone(),
+        perfect(&leader),
+        Arc::clone(&road),
+        &params,
+    ));
+    let start = FollowerStart {
+        params,
+        gap_m: DESIRED_GAP,
+        v0: 80.0 / 3.6,
+        control_dt: 0.1,
+    };
+    let eager_run = run_follower(&road, &leader, &start, &mut eager, &sensors, 7, &clk);
+    eprintln!("{}", describe("latency 0", &now, &mpc_now));
+    eprintln!("{}", describe("latency 0.5 s, lazy", &lazy, &mpc_lazy));
+    eprintln!("{}", describe("latency 0.5 s, eager", &eager_run, &eager.0));
+    // Where the solve ran changes nothing.
+    assert_eq!(lazy.totals.totals.fuel_kg, eager_run.totals.totals.fuel_kg);
+    assert_eq!(lazy.totals.min_gap_m, eager_run.totals.min_gap_m);
+    assert_eq!(
+        mpc_lazy.solve_times_ms().len(),
+        eager.0.solve_times_ms().len()
+    );
+    // Safety holds, and with perfect information the plans lose nothing to the 0.5 s: the own
+    // truck is predicted over it, the leader is known. Allowed: twice the MPC's resolution
+    // (0.1 %, the coarse-grid test above). Guarding the leader from the measurement instead of
+    // from the plan's start costs 0.3 % here and fails this.
+    assert_eq!(lazy.totals.collisions, 0);
+    assert!(
+        lazy.totals.min_gap_m >= late.safe_gap_m(),
+        "{}",
+        lazy.totals.min_gap_m
+    );
+    let rel = (fuel_per_km(&lazy) - fuel_per_km(&now)) / fuel_per_km(&now);
+    assert!(rel.abs() < 2e-3, "fuel with latency: {:+.3} %", 100.0 * rel);
+    let bad = MpcConfig {
+        solve_latency_s: 1.5,
+        ..late
+    };
+    assert!(bad.validate().unwrap_err().contains("solve_latency_s"));
+}
+
+#[test]
+fn a_solve_phase_moves_the_regular_solves_onto_its_grid() {
+    let road = Arc::new(hilly_road());
+    let clk = clock(60.0, 3000.0);
+    let mut cc = CruiseControl::new(SetSpeeds::default());
+    let leader = leader_run(&road, &mut cc, &clk);
+    let params = presets::vecto40t();
+    let start = FollowerStart {
+        params: params.clone(),
+        gap_m: DESIRED_GAP,
+        v0: 80.0 / 3.6,
+        control_dt: 0.1,
+    };
+    for phase in [0.0, 0.3, 0.7] {
+        let mut mpc = MpcFollower::new(
+            MpcConfig::default(),
+            perfect(&leader),
+            Arc::clone(&road),
+            &params,
+        );
+        mpc.set_solve_phase(phase);
+        let mut solve_times = Vec::new();
+        let mut seen = 0;
+        let sensors = SensorConfig::default();
+        let mut observer = RecordSolves {
+            inner: &mut mpc,
+            solve_times: &mut solve_times,
+            seen: &mut seen,
+        };
+        run_follower(&road, &leader, &start, &mut observer, &sensors, 7, &clk);
+        // The first solve at the first step (t = 0), every later one on the phase's grid, one
+        // per second.
+        assert!(solve_times[0].abs() < 1e-9, "{solve_times:?}");
+        for t in &solve_times[1..] {
+            let off = (t - phase).rem_euclid(1.0);
+            assert!(off.min(1.0 - off) < 1e-6, "phase {phase}: solve at {t}");
+        }
+        assert!(
+            (59..=61).contains(&solve_times.len()),
+            "{}",
+            solve_times.len()
+        );
+    }
+}
+
+/// Notes the time of every control step at which the inner follower solved.
+struct RecordSolves<'a> {
+    inner: &'a mut MpcFollower,
+    solve_times: &'a mut Vec<f64>,
+    seen: &'a mut usize,
+}
+
+impl FollowerController for RecordSolves<'_> {
+    fn name(&self) -> &'static str {
+        "mpc_recorded"
+    }
+
+    fn command(
+        &mut self,
+        input: &leadpredict::follow::FollowerInput,
+        truck: &Truck,
+        road: &Road,
+        dt: f64,
+    ) -> Command {
+        let cmd = self.inner.command(input, truck, road, dt);
+        let n = self.inner.solve_times_ms().len();
+        if n > *self.seen {
+            self.solve_times.push(input.t);
+            *self.seen = n;
+        }
+        cmd
+    }
 }

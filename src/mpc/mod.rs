@@ -8,6 +8,14 @@
 //! `solve_interval_s` it solves the QP of [`qp`] over the horizon and holds the plan's first
 //! forces until the next solve.
 //!
+//! With `solve_latency_s > 0` a regular solve does not have to finish within the control step:
+//! the QP is built from the measurements at `t` for a plan that starts at `t + solve_latency_s`
+//! (own speed and position predicted over the latency with the forces applied meanwhile, the
+//! leader profiles sampled from then on), and [`MpcFollower::solve_pending`] may run it at any
+//! time before that, e.g. while a traffic simulator advances. The result does not depend on when
+//! it runs: a pending solve that nobody ran is run by the next [`FollowerController::command`].
+//! The first solve and the one after an emergency are always solved at once.
+//!
 //! Safety outside the QP ([`FallbackReason`]): a gap law that never accelerates and brakes at
 //! least as hard as kinematics demand takes over when the radar gap is below the safe distance,
 //! when the QP fails or is infeasible, or when the leader has been out of sight longer than
@@ -52,6 +60,15 @@ pub struct MpcConfig {
     pub coarse_dt_s: f64,
     /// Time between QP solves [s]; the first planned forces are held in between.
     pub solve_interval_s: f64,
+    /// Time from the measurements a regular solve uses to the start of its plan [s], at most
+    /// `solve_interval_s` (0: the plan applies at once). See the module docs.
+    pub solve_latency_s: f64,
+    /// A plan built with a latency is dropped, and the QP solved at once, when the radar at the
+    /// plan's start shows the leader slower than the plan's prediction by more than this [m/s]
+    /// (4 sigma of the radar's speed noise)...
+    pub stale_plan_speed_mps: f64,
+    /// ... or the gap shorter than the plan's start gap by more than this [m].
+    pub stale_plan_gap_m: f64,
     /// Legal speed limit of the follower [m/s] (EU truck limiter 90 km/h).
     pub v_max_mps: f64,
     pub weights: MpcWeights,
@@ -99,6 +116,9 @@ impl Default for MpcConfig {
             fine_horizon_s: 20.0,
             coarse_dt_s: 3.0,
             solve_interval_s: 1.0,
+            solve_latency_s: 0.0,
+            stale_plan_speed_mps: 0.5,
+            stale_plan_gap_m: 1.0,
             v_max_mps: 25.0,
             weights: MpcWeights::default(),
             dropout_hold_s: 8.0,
@@ -185,6 +205,9 @@ impl MpcConfig {
         let nonneg = [
             ("leader_length_m", self.leader_length_m),
             ("fine_horizon_s", self.fine_horizon_s),
+            ("solve_latency_s", self.solve_latency_s),
+            ("stale_plan_speed_mps", self.stale_plan_speed_mps),
+            ("stale_plan_gap_m", self.stale_plan_gap_m),
             ("dropout_hold_s", self.dropout_hold_s),
             ("dropout_leader_decel_mps2", self.dropout_leader_decel_mps2),
             ("robust_horizon_s", self.robust_horizon_s),
@@ -204,6 +227,12 @@ impl MpcConfig {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(format!("mpc.{name} = {v} must be finite and >= 0"));
             }
+        }
+        if self.solve_latency_s > self.solve_interval_s {
+            return Err(format!(
+                "mpc.solve_latency_s = {} must not exceed mpc.solve_interval_s = {}",
+                self.solve_latency_s, self.solve_interval_s
+            ));
         }
         if !(self.min_gap_fraction > 0.0 && self.min_gap_fraction < 1.0) {
             return Err(format!(
@@ -331,6 +360,16 @@ struct Forces {
     retarding: f64,
 }
 
+/// A regular solve whose plan starts at `t0` (see `MpcConfig::solve_latency_s`).
+struct PendingSolve {
+    t0: f64,
+    inst: QpInstance,
+    /// The leader prediction the instance was built for.
+    prediction: Trajectory,
+    /// Filled by [`MpcFollower::solve_pending`].
+    result: Option<QpResult>,
+}
+
 /// The leader when it was last seen.
 #[derive(Debug, Clone, Copy)]
 struct Sighting {
@@ -359,6 +398,15 @@ pub struct MpcFollower {
     prediction: Trajectory,
     status: MpcStatus,
     in_emergency: bool,
+    /// A regular solve built at an earlier step, its plan not started yet.
+    pending: Option<PendingSolve>,
+    /// The last deferred solve found no usable prediction.
+    no_prediction: bool,
+    /// Regular solves at `phase + k * solve_interval_s` (see [`MpcFollower::set_solve_phase`]).
+    solve_phase_s: Option<f64>,
+    /// The next solve is at once, not deferred: the last pending plan was stale.
+    solve_at_once: bool,
+    stale_plans: u32,
     solve_times_ms: Vec<f64>,
     record: Option<Vec<QpInstance>>,
 }
@@ -376,7 +424,11 @@ impl MpcFollower {
         let grid = config.grid();
         let settings = config.qp_settings();
         let horizon = Horizon {
-            length_s: (config.horizon_s + config.dropout_hold_s + config.solve_interval_s).ceil(),
+            length_s: (config.horizon_s
+                + config.dropout_hold_s
+                + config.solve_interval_s
+                + config.solve_latency_s)
+                .ceil(),
             dt: 1.0,
         };
         MpcFollower {
@@ -405,6 +457,11 @@ impl MpcFollower {
                 dropout_s: 0.0,
             },
             in_emergency: false,
+            pending: None,
+            no_prediction: false,
+            solve_phase_s: None,
+            solve_at_once: false,
+            stale_plans: 0,
             solve_times_ms: Vec::new(),
             record: None,
         }
@@ -448,6 +505,26 @@ impl MpcFollower {
     /// Wall time of every QP solve so far [ms].
     pub fn solve_times_ms(&self) -> &[f64] {
         &self.solve_times_ms
+    }
+
+    /// Puts the regular solves on the times `phase_s + k * solve_interval_s`, from the second
+    /// solve on (the first is at the first command that sees a leader; a plan is then held
+    /// between half and one and a half solve intervals once). A simulation of many followers
+    /// spreads their solves evenly over its control steps this way.
+    pub fn set_solve_phase(&mut self, phase_s: f64) {
+        self.solve_phase_s = phase_s.is_finite().then_some(phase_s);
+    }
+
+    /// When the solve after one at `t` is due.
+    fn next_regular_solve(&self, t: f64) -> f64 {
+        let interval = self.config.solve_interval_s;
+        match self.solve_phase_s {
+            None => t + interval,
+            Some(phase) => {
+                let k = ((t + 0.5 * interval - phase) / interval - 1e-6).ceil();
+                phase + k * interval
+            }
+        }
     }
 
     /// Start or stop keeping every QP instance (for benchmarks).
@@ -568,33 +645,47 @@ impl MpcFollower {
     /// `robust_min_decel_mps2`, never accelerating), then drives as predicted from where that
     /// left it. Between solves (1 s) the follower can brake far harder than a coasting truck
     /// slows, so guarding the first seconds is enough to keep the gap when the prediction errs.
-    fn robust_bound(&self, rear_now: f64, v_now: f64, dt: f64, pred: &[f64], safe: &mut [f64]) {
+    /// `start` is the leader's rear position and speed at the plan's start.
+    fn robust_bound(&self, start: (f64, f64), dt: f64, pred: &[f64], safe: &mut [f64]) {
         let c = &self.config;
         if c.robust_horizon_s <= 0.0 || pred.is_empty() {
             return;
         }
-        let p = &self.leader_model;
-        let (mut s, mut v) = (rear_now, v_now.max(0.0));
+        let (mut s, mut v) = (start.0, start.1.max(0.0));
         let mut deficit = 0.0;
         for k in 0..safe.len() {
             let tk = k as f64 * dt;
             if tk <= c.robust_horizon_s + 1e-9 {
                 deficit = (pred[k] - s).max(deficit);
-                // Euler on speed, trapezoid on position, in the gear a shift strategy picks.
-                let gear = p.shift.initial_gear(p, v);
-                let drag = (-p.k_e(gear) * p.coast_torque(v, gear)).max(0.0);
-                let alpha = self.road.angle(s + self.config.leader_length_m);
-                let a_coast = -(p.resistance(v, alpha) + drag) / p.m_tot(gear);
-                let a = a_coast.min(-c.robust_min_decel_mps2);
-                let v_next = (v + a * dt).max(0.0);
-                s += 0.5 * (v + v_next) * dt;
-                v = v_next;
+                (s, v) = self.robust_step(s, v, dt);
             }
             safe[k] = safe[k].min(pred[k] - deficit);
         }
     }
 
-    fn build_instance(&mut self, input: &FollowerInput, truck: &Truck) -> Option<QpInstance> {
+    /// One step of the robust leader: coasting in the gear a shift strategy picks, on the grade
+    /// at its position, at least at `robust_min_decel_mps2` (Euler on speed, trapezoid on
+    /// position).
+    fn robust_step(&self, s: f64, v: f64, dt: f64) -> (f64, f64) {
+        let p = &self.leader_model;
+        let gear = p.shift.initial_gear(p, v);
+        let drag = (-p.k_e(gear) * p.coast_torque(v, gear)).max(0.0);
+        let alpha = self.road.angle(s + self.config.leader_length_m);
+        let a_coast = -(p.resistance(v, alpha) + drag) / p.m_tot(gear);
+        let a = a_coast.min(-self.config.robust_min_decel_mps2);
+        let v_next = (v + a * dt).max(0.0);
+        (s + 0.5 * (v + v_next) * dt, v_next)
+    }
+
+    /// The QP for a plan that starts `latency_s` after the measurements in `input`; `u_now_n` is
+    /// the net force applied until then [N] (used only with a latency).
+    fn build_instance(
+        &mut self,
+        input: &FollowerInput,
+        truck: &Truck,
+        latency_s: f64,
+        u_now_n: f64,
+    ) -> Option<QpInstance> {
         let traj = self.predictor.predict(&self.horizon);
         if traj.is_empty()
             || traj.t.len() != traj.s.len()
@@ -607,6 +698,7 @@ impl MpcFollower {
         let present = input.radar.target_present;
         let len = self.config.leader_length_m;
         let t = input.t;
+        let t_plan = t + latency_s;
         // Profiles on a 1 s grid over the horizon; the QP interpolates them onto its own grid.
         let sample_dt = 1.0;
         let points = (self.config.horizon_s / sample_dt).ceil() as usize + 1;
@@ -627,15 +719,15 @@ impl MpcFollower {
         let v_lead_now = seen.obs.v.max(0.0);
         let rear_now = input.gps.position_m + input.radar.gap_m;
         for &tk in &tau {
-            let (s, v) = sample_trajectory(&traj, t + tk);
+            let (s, v) = sample_trajectory(&traj, t_plan + tk);
             let rear = s + offset - len;
             leader_rear_s.push(rear);
             leader_v.push(v.max(0.0));
             let safe = if !present {
-                rear.min(self.worst_case(&seen, t + tk).0 - len)
+                rear.min(self.worst_case(&seen, t_plan + tk).0 - len)
             } else if braking {
                 let stop = v_lead_now / -a_lead;
-                let tt = tk.min(stop);
+                let tt = (latency_s + tk).min(stop);
                 rear.min(rear_now + v_lead_now * tt + 0.5 * a_lead * tt * tt)
             } else {
                 rear
@@ -643,30 +735,45 @@ impl MpcFollower {
             leader_safe_s.push(safe);
         }
         if present && !braking {
-            self.robust_bound(
-                rear_now,
-                v_lead_now,
-                sample_dt,
-                &leader_rear_s,
-                &mut leader_safe_s,
-            );
+            // With a latency the guard starts where the prediction has the leader at the plan's
+            // start: over the latency the truck still drives the previous plan, guarded from
+            // its own start, and the emergency law checks every step. (Guarding from the
+            // measurement instead cost 0.3 % fuel at 0.5 s latency: tests/mpc.rs.)
+            let start = if latency_s > 0.0 {
+                (leader_rear_s[0], leader_v[0])
+            } else {
+                (rear_now, v_lead_now)
+            };
+            self.robust_bound(start, sample_dt, &leader_rear_s, &mut leader_safe_s);
         }
         self.prediction = Trajectory {
-            t: tau.iter().map(|x| t + x).collect(),
+            t: tau.iter().map(|x| t_plan + x).collect(),
             s: leader_rear_s.iter().map(|x| x + len).collect(),
             v: leader_v.clone(),
         };
-        let v0 = input.gps.speed_mps.max(0.0);
+        let gear = truck.gear.min(truck.params.n_gears().saturating_sub(1));
+        let (mut v0, mut s0) = (input.gps.speed_mps.max(0.0), input.gps.position_m);
+        let mut u_prev_n = self.u_prev_n;
+        if latency_s > 0.0 {
+            // Own truck over the latency under the force applied meanwhile (Euler on speed,
+            // trapezoid on position, as the QP's own dynamics).
+            let p = &truck.params;
+            let a = (u_now_n - p.resistance(v0, self.road.angle(s0))) / p.m_tot(gear);
+            let v1 = (v0 + a * latency_s).max(0.0);
+            s0 += 0.5 * (v0 + v1) * latency_s;
+            v0 = v1;
+            u_prev_n = u_now_n;
+        }
         let mut nominal_v: Vec<f64> = match &self.plan {
-            Some(p) => tau.iter().map(|&tk| p.speed_at(t + tk)).collect(),
+            Some(p) => tau.iter().map(|&tk| p.speed_at(t_plan + tk)).collect(),
             None => vec![v0; points],
         };
         nominal_v[0] = v0;
         Some(QpInstance {
             v0,
-            s0: input.gps.position_m,
-            gear: truck.gear.min(truck.params.n_gears().saturating_sub(1)),
-            u_prev_n: self.u_prev_n,
+            s0,
+            gear,
+            u_prev_n,
             sample_dt_s: sample_dt,
             leader_rear_s,
             leader_v,
@@ -677,11 +784,88 @@ impl MpcFollower {
 
     /// Solves the QP now; returns the fallback reason on failure.
     fn solve(&mut self, input: &FollowerInput, truck: &Truck) -> Option<FallbackReason> {
-        let Some(inst) = self.build_instance(input, truck) else {
+        let Some(inst) = self.build_instance(input, truck, 0.0, 0.0) else {
             return Some(FallbackReason::NoPrediction);
         };
-        let road = Arc::clone(&self.road);
-        let res = self.qp.solve(&inst, &road);
+        let res = self.qp.solve(&inst, &self.road);
+        let leader = self.prediction.clone();
+        self.adopt(input.t, inst, leader, res)
+    }
+
+    /// Runs the pending solve, if any and not run yet. Needs nothing but the follower itself,
+    /// so followers can run it in parallel with each other and with the rest of a simulation;
+    /// the next [`FollowerController::command`] adopts its plan when it is due.
+    pub fn solve_pending(&mut self) {
+        if let Some(p) = self.pending.as_mut().filter(|p| p.result.is_none()) {
+            p.result = Some(self.qp.solve(&p.inst, &self.road));
+        }
+    }
+
+    /// Whether a pending solve waits for [`MpcFollower::solve_pending`].
+    pub fn has_pending_solve(&self) -> bool {
+        self.pending.as_ref().is_some_and(|p| p.result.is_none())
+    }
+
+    /// Plans built with a latency that the radar at their start contradicted (and that were
+    /// solved again at once).
+    pub fn stale_plans(&self) -> u32 {
+        self.stale_plans
+    }
+
+    /// Whether the radar at a plan's start confirms what a pending plan was built for: the
+    /// leader not much slower than predicted, the gap not much shorter.
+    fn confirms(&self, inst: &QpInstance, input: &FollowerInput) -> bool {
+        let radar = &input.radar;
+        if !(radar.target_present
+            && radar.gap_m.is_finite()
+            && radar.relative_speed_mps.is_finite())
+            || inst.leader_v.is_empty()
+        {
+            return true;
+        }
+        let v_lead = input.gps.speed_mps + radar.relative_speed_mps;
+        let planned_gap = inst.leader_rear_s[0] - inst.s0;
+        v_lead >= inst.leader_v[0] - self.config.stale_plan_speed_mps
+            && radar.gap_m >= planned_gap - self.config.stale_plan_gap_m
+    }
+
+    /// Adopts the pending plan once it has started (solving it first if nobody did), unless the
+    /// radar now contradicts it: then the QP is solved again at once.
+    fn adopt_pending(&mut self, input: &FollowerInput) {
+        let t = input.t;
+        if !self.pending.as_ref().is_some_and(|p| t + 1e-9 >= p.t0) {
+            return;
+        }
+        self.solve_pending();
+        let Some(PendingSolve {
+            t0,
+            inst,
+            prediction,
+            result: Some(res),
+        }) = self.pending.take()
+        else {
+            return;
+        };
+        if !self.confirms(&inst, input) {
+            self.stale_plans += 1;
+            self.solve_at_once = true;
+            self.next_solve_t = t;
+            return;
+        }
+        if self.adopt(t0, inst, prediction, res).is_some() {
+            // Solve again at once (the failure shows as the QP status meanwhile).
+            self.next_solve_t = t;
+        }
+    }
+
+    /// Takes a solver result as the plan starting at `t0`; returns the fallback reason on failure.
+    fn adopt(
+        &mut self,
+        t0: f64,
+        inst: QpInstance,
+        leader: Trajectory,
+        res: QpResult,
+    ) -> Option<FallbackReason> {
         self.solve_times_ms.push(res.solve_ms);
         if let Some(r) = self.record.as_mut() {
             r.push(inst);
@@ -696,11 +880,7 @@ impl MpcFollower {
                     traction: qp.traction_n[0],
                     retarding: qp.brake_n[0],
                 };
-                self.plan = Some(Plan {
-                    t0: input.t,
-                    qp,
-                    leader: self.prediction.clone(),
-                });
+                self.plan = Some(Plan { t0, qp, leader });
                 None
             }
             None => Some(FallbackReason::QpFailed),
@@ -782,6 +962,7 @@ impl FollowerController for MpcFollower {
 
     fn command(&mut self, input: &FollowerInput, truck: &Truck, road: &Road, _dt: f64) -> Command {
         let t = input.t;
+        self.adopt_pending(input);
         self.observe(input);
         let present = input.radar.target_present;
         self.status.t = t;
@@ -811,15 +992,27 @@ impl FollowerController for MpcFollower {
             Some(g) if self.in_emergency && g < safe + self.config.emergency_exit_margin_m => {
                 Some(FallbackReason::GapBelowSafe)
             }
+            Some(_) if self.no_prediction => Some(FallbackReason::NoPrediction),
             Some(_) => None,
         };
         let had_emergency = self.in_emergency;
         self.in_emergency = fallback == Some(FallbackReason::GapBelowSafe);
-        // Solve on the solve grid, and at once when the emergency law hands back.
-        if leader.is_some()
-            && (t + 1e-9 >= self.next_solve_t || (had_emergency && !self.in_emergency))
-        {
-            self.next_solve_t = t + self.config.solve_interval_s;
+        // Solve on the solve grid, and at once when the emergency law hands back. Regular
+        // solves with a latency are only built here and solved later.
+        let handback = had_emergency && !self.in_emergency;
+        let due = leader.is_some() && (t + 1e-9 >= self.next_solve_t || handback);
+        let deferred = due
+            && self.config.solve_latency_s > 0.0
+            && self.plan.is_some()
+            && !handback
+            && !self.solve_at_once;
+        if due {
+            self.next_solve_t = self.next_regular_solve(t);
+        }
+        if due && !deferred {
+            self.pending = None;
+            self.no_prediction = false;
+            self.solve_at_once = false;
             if let Some(reason) = self.solve(input, truck) {
                 fallback = fallback.or(Some(reason));
                 // Try again at the next control step.
@@ -844,6 +1037,24 @@ impl FollowerController for MpcFollower {
                 k_e * te - cmd.brake_force_n
             }
         };
+        if deferred {
+            let latency = self.config.solve_latency_s;
+            match self.build_instance(input, truck, latency, self.u_prev_n) {
+                Some(inst) => {
+                    self.no_prediction = false;
+                    self.pending = Some(PendingSolve {
+                        t0: t + latency,
+                        inst,
+                        prediction: self.prediction.clone(),
+                        result: None,
+                    });
+                }
+                None => {
+                    self.no_prediction = true;
+                    self.next_solve_t = t;
+                }
+            }
+        }
         cmd
     }
 }

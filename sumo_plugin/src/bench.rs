@@ -33,6 +33,9 @@ pub struct BenchSpec {
     pub predictor: String,
     /// SUMO's step length and the controllers' period [s].
     pub step_length_s: f64,
+    /// Latency of the followers' regular QP solves [s] (`mpc.solve_latency_s`); they run
+    /// while SUMO steps. None: one step. 0: each solve within its control step, nothing overlaps.
+    pub solve_latency_s: Option<f64>,
     /// Directory with longhaul108.net.xml, .rou.xml (its vTypes are reused) and .sumocfg.
     pub scenarios: PathBuf,
     pub seed: u64,
@@ -48,6 +51,7 @@ impl BenchSpec {
             sumo_trucks_per_hour: 90,
             predictor: "auto".into(),
             step_length_s: DEFAULT_STEP_LENGTH_S,
+            solve_latency_s: None,
             scenarios: Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/sumo"),
             seed: 1,
         }
@@ -55,6 +59,10 @@ impl BenchSpec {
 
     fn end_s(&self) -> f64 {
         self.hours * 3600.0
+    }
+
+    pub fn solve_latency_s(&self) -> f64 {
+        self.solve_latency_s.unwrap_or(self.step_length_s)
     }
 }
 
@@ -250,11 +258,13 @@ pub fn prepare(spec: &BenchSpec, out: &Path) -> Result<Config, RunError> {
          \n[sensor]\nradar_speed_std = 0.125\nradar_gap_std = 0.1\n\
          \n[types.truck_lead_cc]\ncontroller = \"cc\"\nv_cc_kmh = 80\nv_dhsc_kmh = 84\n\
          \n[types.truck_lead_lacc]\ncontroller = \"lacc\"\nv_cc_kmh = 80\nv_dhsc_kmh = 84\n\
-         \n[types.truck_follower]\ncontroller = \"mpc\"\npredictor = \"{predictor}\"\nfree_speed_kmh = 80\n",
+         \n[types.truck_follower]\ncontroller = \"mpc\"\npredictor = \"{predictor}\"\nfree_speed_kmh = 80\n\
+         \n[types.truck_follower.mpc]\nsolve_latency_s = {latency}\n",
         seed = spec.seed,
         end = spec.end_s(),
         step = spec.step_length_s,
         predictor = spec.predictor,
+        latency = spec.solve_latency_s(),
     );
     let toml_path = out.join("bench.toml");
     write(&toml_path, &toml)?;

@@ -303,6 +303,18 @@ impl Config {
             control
                 .validate()
                 .map_err(|m| invalid(format!("[types.{id}]: {m}")))?;
+            if let TypeControl::Mpc { mpc, .. } = control {
+                // A plan is adopted at a control step: a latency between steps would start the
+                // plan later than the state it was predicted for.
+                let steps = mpc.solve_latency_s / cfg.control_period_s;
+                if (steps - steps.round()).abs() > 1e-6 {
+                    return Err(invalid(format!(
+                        "[types.{id}]: mpc.solve_latency_s = {} must be a whole number of \
+                         control periods (control_period_s = {})",
+                        mpc.solve_latency_s, cfg.control_period_s
+                    )));
+                }
+            }
         }
         Ok(cfg)
     }
@@ -407,6 +419,15 @@ time_gap_s = 1.5
         .to_string();
         assert!(
             e.contains("[types.follow]") && e.contains("min_gap_fraction"),
+            "{e}"
+        );
+        // The default control period is 0.1 s: 0.5 s of latency is five periods, 0.25 s is not.
+        let late =
+            |latency: &str| format!("{mpc}[types.follow.mpc]\nsolve_latency_s = {latency}\n");
+        assert!(Config::parse(&late("0.5"), p).is_ok());
+        let e = Config::parse(&late("0.25"), p).unwrap_err().to_string();
+        assert!(
+            e.contains("[types.follow]") && e.contains("solve_latency_s") && e.contains("0.1"),
             "{e}"
         );
         let e = Config::parse(&format!("truck = \"bus\"\n{GOOD}"), p)

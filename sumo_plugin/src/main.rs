@@ -66,6 +66,14 @@ enum Cmd {
         /// SUMO step length and controller period [s].
         #[arg(long, default_value_t = bench::DEFAULT_STEP_LENGTH_S)]
         step_length: f64,
+        /// Latency of the MPC followers' QP solves [s]: a plan starts this long after the
+        /// measurements it is built from, and the solves run while SUMO steps (default: one
+        /// step; 0: every solve within its control step, nothing overlaps).
+        #[arg(long)]
+        solve_latency: Option<f64>,
+        /// Seed of the trucks' sensor noise.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
     },
 }
 
@@ -91,6 +99,24 @@ fn print_bench(s: &RunSummary) {
         ms(t.mpc_solve_step_cpu_ms_median),
         ms(t.mpc_solve_step_cpu_ms_p99)
     );
+    let mpc: Vec<_> = s.trucks.iter().filter(|t| t.controller == "mpc").collect();
+    let mut gaps: Vec<f64> = mpc
+        .iter()
+        .filter_map(|t| t.min_gap_outside_cut_ins_m)
+        .collect();
+    gaps.sort_by(f64::total_cmp);
+    let fuel_kg: f64 = mpc.iter().map(|t| t.fuel_model_g).sum::<f64>() / 1000.0;
+    let below_s: f64 = mpc.iter().map(|t| t.time_below_safe_s).sum();
+    let fallback: u32 = mpc.iter().map(|t| t.mpc_fallback_steps).sum();
+    let stale: u32 = mpc.iter().map(|t| t.mpc_stale_plans).sum();
+    println!(
+        "MPC followers: fuel {fuel_kg:.1} kg; smallest gap outside cut-ins {} (median over the \
+         followers {}); time below the safe distance {below_s:.1} s in all; {fallback} control \
+         steps on the safety law; {stale} stale plans solved again",
+        gaps.first().map_or("-".into(), |g| format!("{g:.1} m")),
+        gaps.get(gaps.len() / 2)
+            .map_or("-".into(), |g| format!("{g:.1} m")),
+    );
     println!(
         "time split (wall): SUMO steps {:.1} s ({:.0} %), SUMO reads/writes {:.1} s ({:.0} %), \
          controllers {:.1} s ({:.0} %), start {:.1} s, other {:.1} s",
@@ -107,7 +133,7 @@ fn print_bench(s: &RunSummary) {
     let cpu_share = |x: f64| 100.0 * x / cpu_total;
     println!(
         "time split (CPU): SUMO steps {:.1} s ({:.0} %), SUMO reads/writes {:.1} s ({:.0} %), \
-         controllers {:.1} s ({:.0} %; {:.0} us per truck step)",
+         controllers {:.1} s ({:.0} %; {:.0} us per truck step; {:.1} s of it alongside SUMO's steps)",
         t.sumo_step_cpu_s,
         cpu_share(t.sumo_step_cpu_s),
         t.sumo_io_cpu_s,
@@ -115,6 +141,7 @@ fn print_bench(s: &RunSummary) {
         t.controllers_cpu_s,
         cpu_share(t.controllers_cpu_s),
         1e6 * t.controllers_cpu_s / t.truck_steps.max(1) as f64,
+        t.overlapped_cpu_s,
     );
     println!(
         "on {} cores of its own (CPU times, perfect balance): {:.1} s wall, {:.1}x real time",
@@ -192,6 +219,8 @@ fn run() -> anyhow::Result<()> {
             predictor,
             threads,
             step_length,
+            solve_latency,
+            seed,
         } => {
             if let Some(n) = threads {
                 rayon::ThreadPoolBuilder::new()
@@ -204,6 +233,8 @@ fn run() -> anyhow::Result<()> {
                 sumo_trucks_per_hour,
                 predictor,
                 step_length_s: step_length,
+                solve_latency_s: solve_latency,
+                seed,
                 ..BenchSpec::new(trucks, hours)
             };
             let temp = match out {

@@ -171,7 +171,11 @@ pub struct MpcBrain {
     /// CPU time of every control step that solved the QP (predictor, QP, command) [ms].
     solve_step_cpu_ms: Vec<f64>,
     fallback_steps: u32,
+    /// Plans solved with a latency that the radar contradicted at their start (all followers).
+    stale_plans: u32,
     trained_s: f64,
+    /// CPU time of the pending QP solve run since the last command [s].
+    pending_cpu_s: f64,
 }
 
 impl MpcBrain {
@@ -194,12 +198,15 @@ impl MpcBrain {
             solve_times_ms: Vec::new(),
             solve_step_cpu_ms: Vec::new(),
             fallback_steps: 0,
+            stale_plans: 0,
             trained_s: 0.0,
+            pending_cpu_s: 0.0,
         })
     }
 
-    /// A new radar target (`Some(leader length [m])`) or none.
-    pub fn retarget(&mut self, leader_length_m: Option<f64>) {
+    /// A new radar target (`Some(leader length [m])`) or none; the new follower's regular
+    /// solves are at `solve_phase_s + k * solve_interval_s` (see `MpcFollower::set_solve_phase`).
+    pub fn retarget(&mut self, leader_length_m: Option<f64>, solve_phase_s: f64) {
         self.fold_solve_times();
         self.follower = leader_length_m.map(|len| {
             let config = MpcConfig {
@@ -208,18 +215,35 @@ impl MpcBrain {
             };
             let predictor = make_predictor(&self.predictor, Arc::clone(&self.road))
                 .expect("checked in MpcBrain::new");
-            MpcFollower::new(config, predictor, Arc::clone(&self.road), &self.params)
+            let mut f = MpcFollower::new(config, predictor, Arc::clone(&self.road), &self.params);
+            f.set_solve_phase(solve_phase_s);
+            f
         });
+    }
+
+    /// Control periods per solve interval: the number of solve phases.
+    fn solve_phases(&self, control_period_s: f64) -> usize {
+        ((self.config.solve_interval_s / control_period_s).round() as usize).max(1)
     }
 
     fn fold_solve_times(&mut self) {
         if let Some(f) = &self.follower {
             self.solve_times_ms.extend_from_slice(f.solve_times_ms());
+            self.stale_plans += f.stale_plans();
         }
     }
 
     pub fn follower(&self) -> Option<&MpcFollower> {
         self.follower.as_ref()
+    }
+
+    /// Runs the follower's pending QP solve (see `MpcConfig::solve_latency_s`), if any.
+    fn solve_pending(&mut self) {
+        if let Some(f) = &mut self.follower {
+            let started = thread_cpu_s();
+            f.solve_pending();
+            self.pending_cpu_s += thread_cpu_s() - started;
+        }
     }
 
     fn command(&mut self, input: &FollowerInput, truck: &Truck, road: &Road, dt: f64) -> Command {
@@ -228,8 +252,9 @@ impl MpcBrain {
                 let (solves_before, cpu_before) = (f.solve_times_ms().len(), thread_cpu_s());
                 let cmd = f.command(input, truck, road, dt);
                 if f.solve_times_ms().len() > solves_before {
-                    self.solve_step_cpu_ms
-                        .push(1e3 * (thread_cpu_s() - cpu_before));
+                    let cpu = thread_cpu_s() - cpu_before + self.pending_cpu_s;
+                    self.solve_step_cpu_ms.push(1e3 * cpu);
+                    self.pending_cpu_s = 0.0;
                 }
                 if f.status().fallback.is_some() {
                     self.fallback_steps += 1;
@@ -296,6 +321,9 @@ pub struct TruckSummary {
     pub mpc_solve_ms_mean: Option<f64>,
     pub mpc_solve_ms_max: Option<f64>,
     pub mpc_fallback_steps: u32,
+    /// Plans built with a latency (`mpc.solve_latency_s`) that the radar contradicted at their
+    /// start, so the QP was solved again at once.
+    pub mpc_stale_plans: u32,
     /// Time the leader predictor had learned enough to be trusted [s].
     pub predictor_trained_s: Option<f64>,
     /// Steps in which SUMO's safe-speed check drove slower than the model asked.
@@ -340,7 +368,8 @@ pub struct RunSummary {
 pub struct Timing {
     /// Loading the network and routes (`Simulation.load`).
     pub sumo_start_s: f64,
-    /// SUMO's own simulation steps (its car-following, lane changes, insertion, collisions).
+    /// SUMO's own simulation steps (its car-following, lane changes, insertion, collisions); wall
+    /// time includes waiting for the QP solves that run alongside (`overlapped_cpu_s`).
     pub sumo_step_s: f64,
     pub sumo_step_cpu_s: f64,
     /// Reading the controlled trucks from SUMO, pushing their speeds, departures and arrivals.
@@ -350,8 +379,12 @@ pub struct Timing {
     pub controllers_s: f64,
     /// CPU time of the controllers and truck models summed over trucks.
     pub controllers_cpu_s: f64,
-    /// The run's wall time on `threads` cores of its own: the serial part (start, SUMO) plus the
-    /// controllers' CPU time shared over the threads (perfect balance; a lower bound).
+    /// The part of `controllers_cpu_s` that ran while SUMO stepped: QP solves with a latency
+    /// (`mpc.solve_latency_s`).
+    pub overlapped_cpu_s: f64,
+    /// The run's wall time on `threads` cores of its own with perfect balance (a lower bound):
+    /// start, then SUMO's steps alongside the overlapped solves, then SUMO's reads and writes,
+    /// then the rest of the controllers shared over the threads.
     pub uncontended_wall_s: f64,
     /// Worker threads of the parallel section.
     pub threads: usize,
@@ -425,6 +458,8 @@ struct Controlled {
     interventions: u32,
     /// CPU time spent in this truck's controller and model [s].
     busy_s: f64,
+    /// The part of `busy_s` run while SUMO stepped [s].
+    deferred_s: f64,
 }
 
 /// What the controller of one truck sees this step.
@@ -479,6 +514,25 @@ impl Controlled {
         self.busy_s += thread_cpu_s() - started;
     }
 
+    fn has_pending_solve(&self) -> bool {
+        match &self.brain {
+            Brain::Mpc(m) => m.follower().is_some_and(|f| f.has_pending_solve()),
+            _ => false,
+        }
+    }
+
+    /// Runs the controller's deferred work (an MPC follower's pending QP solve): no SUMO calls,
+    /// so it runs while SUMO steps.
+    fn solve_pending(&mut self) {
+        if let Brain::Mpc(m) = &mut self.brain {
+            let started = thread_cpu_s();
+            m.solve_pending();
+            let cpu = thread_cpu_s() - started;
+            self.busy_s += cpu;
+            self.deferred_s += cpu;
+        }
+    }
+
     /// The truck's results; its QP solve times and solve-step CPU times are appended to
     /// `solve_times_ms` and `solve_step_cpu_ms`.
     fn summary(
@@ -489,7 +543,7 @@ impl Controlled {
         solve_times_ms: &mut Vec<f64>,
         solve_step_cpu_ms: &mut Vec<f64>,
     ) -> TruckSummary {
-        let (mpc_solves, mpc_solve_ms_mean, mpc_solve_ms_max, mpc_fallback_steps, trained_s) =
+        let (mpc_solves, mpc_solve_ms_mean, mpc_solve_ms_max, mpc_fallback_steps, stale, trained_s) =
             match &mut self.brain {
                 Brain::Mpc(m) => {
                     m.fold_solve_times();
@@ -503,10 +557,11 @@ impl Controlled {
                         (n > 0).then(|| times.iter().sum::<f64>() / n as f64),
                         (n > 0).then(|| times.iter().copied().fold(0.0, f64::max)),
                         m.fallback_steps,
+                        m.stale_plans,
                         Some(m.trained_s),
                     )
                 }
-                _ => (0, None, None, 0, None),
+                _ => (0, None, None, 0, 0, None),
             };
         let distance = self.truck.s - self.start_s;
         let per_100km = |g: f64| {
@@ -550,6 +605,7 @@ impl Controlled {
             mpc_solve_ms_mean,
             mpc_solve_ms_max,
             mpc_fallback_steps,
+            mpc_stale_plans: stale,
             predictor_trained_s: trained_s,
             sumo_speed_overrides: self.overrides,
             safety_interventions: self.interventions,
@@ -653,6 +709,14 @@ impl Runner {
 
     /// Runs the scenario to its end. `sumo_args_out` adds SUMO outputs (e.g. collision output).
     pub fn run(&self) -> Result<RunSummary, RunError> {
+        // The whole run, SUMO included, stays on one worker of rayon's pool, so every parallel
+        // section starts on this thread at once: from outside the pool, a thread hands the work
+        // over and sleeps, and waking idle workers on a VM took 1-2 ms per section (measured),
+        // about 10 % of the benchmark's wall time at two sections per step.
+        rayon::scope(|_| self.run_on_worker())
+    }
+
+    fn run_on_worker(&self) -> Result<RunSummary, RunError> {
         let cfg = &self.config;
         let sumocfg = cfg.sumocfg_path();
         if !sumocfg.is_file() {
@@ -684,6 +748,8 @@ impl Runner {
         let mut solve_times_ms: Vec<f64> = Vec::new();
         let mut solve_step_cpu_ms: Vec<f64> = Vec::new();
         let mut busy_s = 0.0;
+        let mut deferred_s = 0.0;
+        let mut new_followers = 0usize;
         cfg.check_types(&sumo.vehicle_type_ids()?)?;
         let dt = sumo.delta_t()?;
         if cfg.control_period_s + 1e-9 < dt {
@@ -712,16 +778,24 @@ impl Runner {
 
         while sumo.min_expected()? > 0 && t < end_s {
             let (step_started, step_cpu) = (Instant::now(), thread_cpu_s());
-            sumo.step()?;
+            // The pending QP solves need no SUMO calls: the other workers run them while this
+            // one steps SUMO, then it helps.
+            let sumo_cpu_s = rayon::in_place_scope(|scope| {
+                for c in active.values_mut().filter(|c| c.has_pending_solve()) {
+                    scope.spawn(move |_| c.solve_pending());
+                }
+                sumo.step().map(|()| thread_cpu_s() - step_cpu)
+            })?;
             let (io_started, io_cpu) = (Instant::now(), thread_cpu_s());
             timing.sumo_step_s += (io_started - step_started).as_secs_f64();
-            timing.sumo_step_cpu_s += io_cpu - step_cpu;
+            timing.sumo_step_cpu_s += sumo_cpu_s;
             steps += 1;
             t = sumo.time()?;
 
             for id in sumo.arrived()? {
                 if let Some(mut c) = active.remove(&id) {
                     busy_s += c.busy_s;
+                    deferred_s += c.deferred_s;
                     done.push(c.summary(&id, t, true, &mut solve_times_ms, &mut solve_step_cpu_ms));
                 }
             }
@@ -792,6 +866,7 @@ impl Runner {
                         overrides: 0,
                         interventions: 0,
                         busy_s: 0.0,
+                        deferred_s: 0.0,
                     },
                 );
             }
@@ -840,7 +915,12 @@ impl Runner {
                             Some(l) => Some(sumo.length(&l.id)?),
                             None => None,
                         };
-                        m.retarget(length);
+                        // Round robin over the solve phases: the QP load is the same at
+                        // every control step (it all fell on one step in two at 0.5 s steps,
+                        // where SUMO then stepped with a core idle).
+                        let phase = new_followers % m.solve_phases(cfg.control_period_s);
+                        new_followers += usize::from(length.is_some());
+                        m.retarget(length, phase as f64 * cfg.control_period_s);
                     }
                     c.leader = leader_id;
                 }
@@ -917,13 +997,18 @@ impl Runner {
         }
         for (id, c) in active.iter_mut() {
             busy_s += c.busy_s;
+            deferred_s += c.deferred_s;
             done.push(c.summary(id, t, false, &mut solve_times_ms, &mut solve_step_cpu_ms));
         }
         timing.controllers_cpu_s = busy_s;
+        timing.overlapped_cpu_s = deferred_s;
+        let threads = timing.threads.max(1) as f64;
         timing.uncontended_wall_s = sumo_start_cpu_s
-            + timing.sumo_step_cpu_s
+            + timing
+                .sumo_step_cpu_s
+                .max((timing.sumo_step_cpu_s + deferred_s) / threads)
             + timing.sumo_io_cpu_s
-            + busy_s / timing.threads.max(1) as f64;
+            + (busy_s - deferred_s) / threads;
         timing.mpc_solves = solve_times_ms.len();
         timing.mpc_solve_ms_median = quantile(&solve_times_ms, 0.5);
         timing.mpc_solve_ms_p99 = quantile(&solve_times_ms, 0.99);

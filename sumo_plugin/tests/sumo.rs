@@ -2,9 +2,12 @@
 //! test here takes the same lock (they share this one test binary).
 
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
+use std::sync::{Mutex, OnceLock};
 
+use leadpredict::mpc::MpcConfig;
 use leadpredict::road::Road;
+use leadpredict_sumo::config::{Config, TypeControl};
+use leadpredict_sumo::plugin::{RunSummary, Runner, TruckSummary, MIN_SAFE_GAP_M};
 use leadpredict_sumo::{RouteGeometry, Sumo};
 
 static SUMO_LOCK: Mutex<()> = Mutex::new(());
@@ -127,8 +130,6 @@ fn slope_and_elevation_match_profile() {
 /// followers keep a gap, and our fuel figure agrees with SUMO's HBEFA4 within that model's accuracy.
 #[test]
 fn hilly20_end_to_end() {
-    use leadpredict_sumo::config::Config;
-    use leadpredict_sumo::plugin::{Runner, MIN_SAFE_GAP_M};
     let _guard = lock();
     let cfg = Config::from_file(scenario("hilly20.toml")).unwrap();
     let summary = Runner::new(cfg).run().unwrap();
@@ -169,8 +170,6 @@ fn hilly20_end_to_end() {
 /// A vType that the scenario does not define is an error naming the config section.
 #[test]
 fn unknown_vtype_is_reported() {
-    use leadpredict_sumo::config::Config;
-    use leadpredict_sumo::plugin::Runner;
     let _guard = lock();
     let text = format!(
         "sumocfg = {:?}\n[types.no_such_truck]\ncontroller = \"cc\"\n",
@@ -188,59 +187,97 @@ fn unknown_vtype_is_reported() {
     );
 }
 
-use leadpredict_sumo::plugin::TruckSummary;
-
-/// Runs the followers with the predictor + MPC (hilly20_mpc_predictor.toml) and with the
-/// constant-speed baseline (hilly20_mpc_constant.toml), same routes and seed, and checks both:
-/// nothing collides and the gaps stay near the safe distance outside documented cut-ins.
-fn hilly20_mpc_runs() -> (Vec<TruckSummary>, Vec<TruckSummary>) {
-    use leadpredict::mpc::MpcConfig;
-    use leadpredict_sumo::config::Config;
-    use leadpredict_sumo::plugin::{Runner, MIN_SAFE_GAP_M};
-    let _guard = lock();
+/// The MPC followers of a hilly20 run, checked: nothing collides and the gaps stay near the safe
+/// distance outside documented cut-ins.
+fn checked_followers(file: &str, summary: RunSummary) -> Vec<TruckSummary> {
     let mpc = MpcConfig::default();
     // Below the safe distance the emergency law drives; a leader decelerating at `a` holds the
     // gap about a / k_gap below it. The controllers handle leaders braking at up to the plugin's
     // comfort deceleration (1.5 m/s^2) before its safety layer steps in.
     let bound = mpc.safe_gap_m() - 1.5 / mpc.emergency_k_gap;
-    let run = |file: &str| -> Vec<TruckSummary> {
-        let summary = Runner::new(Config::from_file(scenario(file)).unwrap())
-            .run()
-            .unwrap();
+    assert!(
+        summary.collisions.is_empty(),
+        "{file}: {:?}",
+        summary.collisions
+    );
+    let followers: Vec<TruckSummary> = summary
+        .trucks
+        .into_iter()
+        .filter(|t| t.controller == "mpc")
+        .collect();
+    assert_eq!(followers.len(), 6, "{file}");
+    for t in &followers {
+        assert!(t.arrived, "{file}: {} did not arrive", t.id);
+        assert!(t.min_gap_m.unwrap() > MIN_SAFE_GAP_M, "{file}: {t:?}");
+        assert_eq!(t.safe_gap_m, Some(mpc.safe_gap_m()));
+        assert!(t.cut_ins.iter().all(|c| c.gap_m < mpc.safe_gap_m()));
+        let outside = t.min_gap_outside_cut_ins_m.unwrap();
+        assert!(outside > bound, "{file}: {} min gap {outside} m", t.id);
         assert!(
-            summary.collisions.is_empty(),
-            "{file}: {:?}",
-            summary.collisions
+            t.time_below_safe_s < 0.1 * (t.end_s - t.depart_s),
+            "{file}: {} {} s below the safe distance",
+            t.id,
+            t.time_below_safe_s
         );
-        let followers: Vec<TruckSummary> = summary
-            .trucks
-            .into_iter()
-            .filter(|t| t.controller == "mpc")
-            .collect();
-        assert_eq!(followers.len(), 6, "{file}");
-        for t in &followers {
-            assert!(t.arrived, "{file}: {} did not arrive", t.id);
-            assert!(t.min_gap_m.unwrap() > MIN_SAFE_GAP_M, "{file}: {t:?}");
-            assert_eq!(t.safe_gap_m, Some(mpc.safe_gap_m()));
-            assert!(t.cut_ins.iter().all(|c| c.gap_m < mpc.safe_gap_m()));
-            let outside = t.min_gap_outside_cut_ins_m.unwrap();
-            assert!(outside > bound, "{file}: {} min gap {outside} m", t.id);
-            assert!(
-                t.time_below_safe_s < 0.1 * (t.end_s - t.depart_s),
-                "{file}: {} {} s below the safe distance",
-                t.id,
-                t.time_below_safe_s
-            );
+    }
+    followers
+}
+
+fn run_scenario(config: Config) -> RunSummary {
+    let _guard = lock();
+    Runner::new(config).run().unwrap()
+}
+
+/// The followers with the predictor + MPC (hilly20_mpc_predictor.toml) and with the
+/// constant-speed baseline (hilly20_mpc_constant.toml), same routes and seed, checked. Both runs
+/// are deterministic, so the tests share one pair of runs.
+fn hilly20_mpc_runs() -> &'static (Vec<TruckSummary>, Vec<TruckSummary>) {
+    static RUNS: OnceLock<(Vec<TruckSummary>, Vec<TruckSummary>)> = OnceLock::new();
+    RUNS.get_or_init(|| {
+        let run = |file: &str| {
+            checked_followers(
+                file,
+                run_scenario(Config::from_file(scenario(file)).unwrap()),
+            )
+        };
+        let pred = run("hilly20_mpc_predictor.toml");
+        let cs = run("hilly20_mpc_constant.toml");
+        // The predictor was trained for part of the run (else the two runs would be the same).
+        assert!(pred
+            .iter()
+            .any(|t| t.predictor_trained_s.unwrap_or(0.0) > 0.0));
+        (pred, cs)
+    })
+}
+
+/// With a solve latency of 0.5 s the followers' QP solves run while SUMO steps, and the
+/// followers are as safe.
+#[test]
+fn hilly20_mpc_followers_with_a_solve_latency_overlap_sumo_and_are_safe() {
+    let file = "hilly20_mpc_predictor.toml";
+    let mut config = Config::from_file(scenario(file)).unwrap();
+    for control in config.types.values_mut() {
+        if let TypeControl::Mpc { mpc, .. } = control {
+            mpc.solve_latency_s = 0.5;
         }
-        followers
-    };
-    let pred = run("hilly20_mpc_predictor.toml");
-    let cs = run("hilly20_mpc_constant.toml");
-    // The predictor was trained for part of the run (else the two runs would be the same).
-    assert!(pred
-        .iter()
-        .any(|t| t.predictor_trained_s.unwrap_or(0.0) > 0.0));
-    (pred, cs)
+    }
+    let summary = run_scenario(config);
+    assert!(
+        summary.timing.overlapped_cpu_s > 0.0,
+        "{:?}",
+        summary.timing
+    );
+    let followers = checked_followers(file, summary);
+    // Still one solve per second (and a few more at once after a stale plan or an emergency).
+    for t in &followers {
+        let seconds = t.end_s - t.depart_s;
+        assert!(
+            t.mpc_solves as f64 > 0.9 * seconds && (t.mpc_solves as f64) < 1.2 * seconds,
+            "{}: {} solves in {seconds} s",
+            t.id,
+            t.mpc_solves
+        );
+    }
 }
 
 #[test]
@@ -254,7 +291,7 @@ fn hilly20_mpc_followers_are_safe_with_and_without_the_predictor() {
 fn hilly20_predictor_followers_use_less_fuel_than_constant_speed() {
     let (pred, cs) = hilly20_mpc_runs();
     let fuel = |ts: &[TruckSummary]| ts.iter().map(|t| t.fuel_model_g).sum::<f64>();
-    let (fp, fc) = (fuel(&pred), fuel(&cs));
+    let (fp, fc) = (fuel(pred), fuel(cs));
     eprintln!(
         "MPC followers: predictor {fp:.0} g, constant {fc:.0} g ({:+.2} %)",
         100.0 * (fp / fc - 1.0)
