@@ -64,10 +64,10 @@ pub struct MpcConfig {
     /// `solve_interval_s` (0: the plan applies at once). See the module docs.
     pub solve_latency_s: f64,
     /// A plan built with a latency is dropped, and the QP solved at once, when the radar at the
-    /// plan's start shows the leader slower than the plan's prediction by more than this [m/s]
+    /// plan's start shows the leader's speed off the plan's prediction by more than this [m/s]
     /// (4 sigma of the radar's speed noise)...
     pub stale_plan_speed_mps: f64,
-    /// ... or the gap shorter than the plan's start gap by more than this [m].
+    /// ... or the gap off the plan's start gap by more than this [m].
     pub stale_plan_gap_m: f64,
     /// Legal speed limit of the follower [m/s] (EU truck limiter 90 km/h).
     pub v_max_mps: f64,
@@ -813,7 +813,10 @@ impl MpcFollower {
     }
 
     /// Whether the radar at a plan's start confirms what a pending plan was built for: the
-    /// leader not much slower than predicted, the gap not much shorter.
+    /// leader's speed and the gap close to the plan's. Both ways: a leader slower than predicted
+    /// eats the gap, a faster one leaves the follower to catch up later at more cost. (Checking
+    /// only the slower side, in the SUMO benchmark with seed 3: follower fuel +1.0 % over no
+    /// latency instead of +0.7 %, 1.3x the time below the safe distance.)
     fn confirms(&self, inst: &QpInstance, input: &FollowerInput) -> bool {
         let radar = &input.radar;
         if !(radar.target_present
@@ -825,8 +828,8 @@ impl MpcFollower {
         }
         let v_lead = input.gps.speed_mps + radar.relative_speed_mps;
         let planned_gap = inst.leader_rear_s[0] - inst.s0;
-        v_lead >= inst.leader_v[0] - self.config.stale_plan_speed_mps
-            && radar.gap_m >= planned_gap - self.config.stale_plan_gap_m
+        (v_lead - inst.leader_v[0]).abs() <= self.config.stale_plan_speed_mps
+            && (radar.gap_m - planned_gap).abs() <= self.config.stale_plan_gap_m
     }
 
     /// Adopts the pending plan once it has started (solving it first if nobody did), unless the
