@@ -181,7 +181,8 @@ def run_cosimulation(fmus, workdir):
             log["ego_x_vs_plant"].append(abs(ego_x + stretch(ego_x) - fs))
             log["odometer_vs_plant"].append(abs(ego_x0 + libsumo.vehicle.getDistance("ego") - fs))
             ahead = libsumo.vehicle.getLeader("ego", RADAR_RANGE_M)
-            target = bool(ahead) and ahead[0] != ""
+            # getLeader may return a vehicle beyond the range asked for: the radar does not see it.
+            target = bool(ahead) and ahead[0] != "" and ahead[1] + MIN_GAP_SUMO_M <= RADAR_RANGE_M
             gap = ahead[1] + MIN_GAP_SUMO_M if target else 0.0
             rel = libsumo.vehicle.getSpeed(ahead[0]) - ego_v if target else 0.0
             # The FMU controller sees what SUMO sees; the plant is the truck SUMO moves.
