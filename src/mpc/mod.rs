@@ -12,9 +12,11 @@
 //! the QP is built from the measurements at `t` for a plan that starts at `t + solve_latency_s`
 //! (own speed and position predicted over the latency with the forces applied meanwhile, the
 //! leader profiles sampled from then on), and [`MpcFollower::solve_pending`] may run it at any
-//! time before that, e.g. while a traffic simulator advances. The result does not depend on when
-//! it runs: a pending solve that nobody ran is run by the next [`FollowerController::command`].
-//! The first solve and the one after an emergency are always solved at once.
+//! time before that, e.g. while a traffic simulator advances. The instance is fixed when it is
+//! built, so the result does not depend on when it runs; a pending solve that nobody ran is run
+//! by the [`FollowerController::command`] that adopts its plan. The first solve, the one after an
+//! emergency and one replacing a plan the radar contradicts at its start (see
+//! `stale_plan_speed_mps`) are solved at once.
 //!
 //! Safety outside the QP ([`FallbackReason`]): a gap law that never accelerates and brakes at
 //! least as hard as kinematics demand takes over when the radar gap is below the safe distance,
