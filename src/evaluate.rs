@@ -417,6 +417,20 @@ pub fn evaluate_log(
     if horizon_s.is_nan() || horizon_s <= 0.0 {
         bail!("horizon must be positive, got {horizon_s} s");
     }
+    // A predictor whose model steps at a fixed period counts samples: a sparser log would be read
+    // as if time ran slower (SampledEvery only thins denser feeds).
+    if let Some(period) = predictor.sample_period_s() {
+        let mut spacing: Vec<f64> = log.t.windows(2).map(|w| w[1] - w[0]).collect();
+        spacing.sort_by(f64::total_cmp);
+        let median = spacing.get(spacing.len() / 2).copied().unwrap_or(0.0);
+        if median > 1.5 * period {
+            bail!(
+                "the log's samples are {median} s apart (median), but predictor {} models steps \
+                 of {period} s: it needs a log at least that dense (scenario [sim] leader_log_dt_s)",
+                predictor.name()
+            );
+        }
+    }
     let obs = |i: usize| Observation {
         t: log.t[i],
         s: log.s[i],

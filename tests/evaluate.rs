@@ -99,6 +99,29 @@ fn run_writes_report_and_plot_and_rejects_positions_off_the_road() {
     .unwrap_err();
     assert!(unknown.to_string().contains("switched_arx"), "{unknown}");
 
+    // A log sparser than the predictor's model step is refused, not misread.
+    let mut sparse = log.clone();
+    let every_2nd = |x: &Vec<f64>| x.iter().step_by(2).copied().collect::<Vec<f64>>();
+    sparse.t = every_2nd(&log.t);
+    sparse.s = every_2nd(&log.s);
+    sparse.v = every_2nd(&log.v);
+    sparse.true_v = log.true_v.as_ref().map(every_2nd);
+    sparse.controller = log
+        .controller
+        .as_ref()
+        .map(|c| c.iter().step_by(2).copied().collect());
+    sparse.write_csv(&log_path).unwrap();
+    let e = run(&args).unwrap_err().to_string();
+    assert!(
+        e.contains("2 s apart") && e.contains("leader_log_dt_s"),
+        "{e}"
+    );
+    let constant = run(&EvaluateArgs {
+        predictor: "constant".into(),
+        ..args.clone()
+    });
+    assert!(constant.is_ok(), "{:?}", constant.err());
+
     let mut bad = log.clone();
     bad.s[10] = road.end() + 1000.0;
     bad.write_csv(&log_path).unwrap();

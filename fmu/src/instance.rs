@@ -294,11 +294,22 @@ impl Instance {
         if let Err(e) = model.step(&mut self.values, t, h) {
             return self.fail(F, &format!("at t = {t} s: {e}"));
         }
+        let warning = model.take_warning();
         if let Some(s) = self.check_outputs(F) {
             return s;
         }
         self.time = t + h;
-        Status::Ok
+        match warning {
+            Some(w) => {
+                (self.log)(
+                    Status::Warning,
+                    "logStatusWarning",
+                    &format!("{F}: at t = {t} s: {w}"),
+                );
+                Status::Warning
+            }
+            None => Status::Ok,
+        }
     }
 
     pub fn terminate(&mut self) -> Status {

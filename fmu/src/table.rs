@@ -384,6 +384,12 @@ pub struct BuildContext {
 pub trait ModelInstance: Send {
     /// Advances from `t` to `t + dt`, reading inputs from and writing outputs to `values`.
     fn step(&mut self, values: &mut Values, t: f64, dt: f64) -> Result<(), String>;
+
+    /// What the last step did that the importer should know although it succeeded (the FMI
+    /// layer logs it and returns fmi2Warning).
+    fn take_warning(&mut self) -> Option<String> {
+        None
+    }
 }
 
 impl ModelDefinition {

@@ -366,8 +366,8 @@ fn unsupported_functions_return_error() {
     assert_eq!(run(&f, 1).len(), 1);
 }
 
-#[test]
-fn the_lead_follower_computes_a_command() {
+/// A LeadFollower at 22 m/s, 1000 m along the road, `gap_m` behind its leader (not initialised).
+fn lead_follower(gap_m: f64) -> Fmu {
     use leadpredict_fmu::models::lead_follower::vr as lf;
     let f = instantiate(
         "follower",
@@ -375,19 +375,20 @@ fn the_lead_follower_computes_a_command() {
     );
     assert_eq!(set_real(&f, lf::V_OWN, 22.0), Status::Ok);
     assert_eq!(set_real(&f, lf::S_OWN, 1000.0), Status::Ok);
-    assert_eq!(set_real(&f, lf::RADAR_GAP, 60.0), Status::Ok);
+    assert_eq!(set_real(&f, lf::RADAR_GAP, gap_m), Status::Ok);
+    f
+}
+
+#[test]
+fn the_lead_follower_computes_a_command() {
+    use leadpredict_fmu::models::lead_follower::vr as lf;
+    let f = lead_follower(60.0);
     assert_eq!(
         set_real(&f, lf::RADAR_GAP, -1.0),
         Status::Error,
         "negative gap"
     );
-    let f = instantiate(
-        "follower",
-        &leadpredict_fmu::models::lead_follower::DEFINITION.guid(),
-    );
-    assert_eq!(set_real(&f, lf::V_OWN, 22.0), Status::Ok);
-    assert_eq!(set_real(&f, lf::S_OWN, 1000.0), Status::Ok);
-    assert_eq!(set_real(&f, lf::RADAR_GAP, 60.0), Status::Ok);
+    let f = lead_follower(60.0);
     initialize(&f);
     assert_eq!(fmi2DoStep(f.c, 0.0, 1.0, FMI2_TRUE), Status::Ok);
     // 36 m too far behind a leader at the same speed on a level-ish road: the follower pulls.
@@ -399,4 +400,19 @@ fn the_lead_follower_computes_a_command() {
     );
     let (_, v10) = get_real(&f, lf::V_LEADER_PRED_10);
     assert!((v10 - 22.0).abs() < 1e-9, "constant-speed predictor: {v10}");
+}
+
+#[test]
+fn steps_longer_than_the_predictors_samples_warn_once() {
+    use leadpredict_fmu::models::lead_follower::vr as lf;
+    let f = lead_follower(24.0);
+    initialize(&f);
+    // The default predictor (auto) models 1 s samples.
+    assert_eq!(fmi2DoStep(f.c, 0.0, 1.0, FMI2_TRUE), Status::Ok);
+    assert_eq!(fmi2DoStep(f.c, 1.0, 2.0, FMI2_TRUE), Status::Warning);
+    // Said once; the step itself was taken and the instance goes on.
+    assert_eq!(fmi2DoStep(f.c, 3.0, 2.0, FMI2_TRUE), Status::Ok);
+    let (status, torque) = get_real(&f, lf::ENGINE_TORQUE);
+    assert_eq!(status, Status::Ok);
+    assert!(torque.is_finite());
 }

@@ -168,6 +168,9 @@ struct LeadFollowerModel {
     horizon: Horizon,
     leader_length: f64,
     max_step: f64,
+    /// Said once per instance: steps too long for the predictor's model.
+    warned_step: bool,
+    warning: Option<String>,
 }
 
 fn build(values: &mut Values, ctx: &BuildContext) -> Result<Box<dyn ModelInstance>, String> {
@@ -218,6 +221,8 @@ fn build(values: &mut Values, ctx: &BuildContext) -> Result<Box<dyn ModelInstanc
         shadow,
         leader_length,
         max_step: values.real(vr::MAX_STEP),
+        warned_step: false,
+        warning: None,
     };
     // Before the first step there is no command: outputs are zero, except the known state.
     values.set_integer(vr::GEAR, model.shadow.gear as i32 + 1);
@@ -257,7 +262,24 @@ fn controller_code(kind: Option<ControllerKind>) -> i32 {
 }
 
 impl ModelInstance for LeadFollowerModel {
+    fn take_warning(&mut self) -> Option<String> {
+        self.warning.take()
+    }
+
     fn step(&mut self, values: &mut Values, t: f64, h: f64) -> Result<(), String> {
+        // The learning predictors count samples of their model's period; longer steps give them
+        // sparser samples than they assume (shorter ones are thinned, see predict::SampledEvery).
+        if let Some(period) = self.predictor().sample_period_s() {
+            if h > 1.5 * period && !self.warned_step {
+                self.warned_step = true;
+                self.warning = Some(format!(
+                    "communicationStepSize = {h} s is longer than the {period} s samples predictor \
+                     {} models: it reads the radar samples as {period} s apart, so its predictions \
+                     are wrong; use steps of at most {period} s",
+                    self.predictor().name()
+                ));
+            }
+        }
         let gps = GpsReading {
             position_m: values.real(vr::S_OWN),
             speed_mps: values.real(vr::V_OWN),
