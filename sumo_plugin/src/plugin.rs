@@ -711,8 +711,8 @@ impl Runner {
     pub fn run(&self) -> Result<RunSummary, RunError> {
         // The whole run, SUMO included, stays on one worker of rayon's pool, so every parallel
         // section starts on this thread at once: from outside the pool, a thread hands the work
-        // over and sleeps, and waking idle workers on a VM took 1-2 ms per section (measured),
-        // about 10 % of the benchmark's wall time at two sections per step.
+        // over and sleeps until the woken workers are done, which cost about 10 % of the
+        // benchmark's wall time at two sections per step (scenarios/sumo/README.md).
         rayon::scope(|_| self.run_on_worker())
     }
 
@@ -915,9 +915,10 @@ impl Runner {
                             Some(l) => Some(sumo.length(&l.id)?),
                             None => None,
                         };
-                        // Round robin over the solve phases: the QP load is the same at
-                        // every control step (it all fell on one step in two at 0.5 s steps,
-                        // where SUMO then stepped with a core idle).
+                        // Round robin over the solve phases: the QP load is the same at every
+                        // control step whatever the departure times (trucks departing on whole
+                        // seconds would all solve on one step in two at 0.5 s steps, and SUMO
+                        // would step the other one with a core idle).
                         let phase = new_followers % m.solve_phases(cfg.control_period_s);
                         new_followers += usize::from(length.is_some());
                         m.retarget(length, phase as f64 * cfg.control_period_s);
