@@ -11,6 +11,8 @@
 //! predictor = "auto"               # config::predictor_names(); "constant" is the baseline
 //! [types.truck_follower.mpc]       # leadpredict::mpc::MpcConfig fields
 //! desired_gap_m = 24
+//! solve_latency_s = 0.5            # optional: QP solves run while SUMO steps (a whole number of
+//!                                  # control periods; costs some fuel, scenarios/sumo/README.md)
 //! ```
 
 use std::collections::BTreeMap;

@@ -208,6 +208,7 @@ impl MpcBrain {
     /// solves are at `solve_phase_s + k * solve_interval_s` (see `MpcFollower::set_solve_phase`).
     pub fn retarget(&mut self, leader_length_m: Option<f64>, solve_phase_s: f64) {
         self.fold_solve_times();
+        self.pending_cpu_s = 0.0;
         self.follower = leader_length_m.map(|len| {
             let config = MpcConfig {
                 leader_length_m: len,
