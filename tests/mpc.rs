@@ -52,16 +52,65 @@ fn follow(
     sensors: &SensorConfig,
     clock: &Clock,
 ) -> (FollowerRun, MpcFollower) {
-    let params = presets::vecto40t();
-    let mut mpc = MpcFollower::new(config, predictor, Arc::clone(road), &params);
+    let mpc = MpcFollower::new(config, predictor, Arc::clone(road), &presets::vecto40t());
+    let (run, follower) = follow_instrumented(road, leader, mpc, false, sensors, clock);
+    (run, follower.mpc)
+}
+
+/// The MPC follower as the tests drive it: notes the time of every control step that solved,
+/// and when `eager` runs its pending solve right after every command, as a simulator that
+/// overlaps the solves with its own step does.
+struct Instrumented {
+    mpc: MpcFollower,
+    eager: bool,
+    solve_times: Vec<f64>,
+}
+
+impl FollowerController for Instrumented {
+    fn name(&self) -> &'static str {
+        self.mpc.name()
+    }
+
+    fn command(
+        &mut self,
+        input: &leadpredict::follow::FollowerInput,
+        truck: &Truck,
+        road: &Road,
+        dt: f64,
+    ) -> Command {
+        let cmd = self.mpc.command(input, truck, road, dt);
+        if self.eager {
+            self.mpc.solve_pending();
+        }
+        if self.mpc.solve_times_ms().len() > self.solve_times.len() {
+            self.solve_times.push(input.t);
+        }
+        cmd
+    }
+}
+
+/// Drives `mpc` (a 40 t truck starting at the desired gap and 80 km/h) behind `leader`.
+fn follow_instrumented(
+    road: &Arc<Road>,
+    leader: &LeaderRun,
+    mpc: MpcFollower,
+    eager: bool,
+    sensors: &SensorConfig,
+    clock: &Clock,
+) -> (FollowerRun, Instrumented) {
     let start = FollowerStart {
-        params,
+        params: presets::vecto40t(),
         gap_m: DESIRED_GAP,
         v0: 80.0 / 3.6,
         control_dt: 0.1,
     };
-    let run = run_follower(road, leader, &start, &mut mpc, sensors, 7, clock);
-    (run, mpc)
+    let mut follower = Instrumented {
+        mpc,
+        eager,
+        solve_times: Vec::new(),
+    };
+    let run = run_follower(road, leader, &start, &mut follower, sensors, 7, clock);
+    (run, follower)
 }
 
 fn perfect(leader: &LeaderRun) -> Box<dyn Predictor> {
@@ -404,28 +453,6 @@ fn accessors_expose_plan_and_prediction() {
     assert_eq!(mpc.name(), "mpc");
 }
 
-/// Runs the inner follower's pending solve right after every command, as a simulator that
-/// overlaps the solves with its own step does.
-struct SolveEagerly(MpcFollower);
-
-impl FollowerController for SolveEagerly {
-    fn name(&self) -> &'static str {
-        "mpc_eager"
-    }
-
-    fn command(
-        &mut self,
-        input: &leadpredict::follow::FollowerInput,
-        truck: &Truck,
-        road: &Road,
-        dt: f64,
-    ) -> Command {
-        let cmd = self.0.command(input, truck, road, dt);
-        self.0.solve_pending();
-        cmd
-    }
-}
-
 #[test]
 fn a_solve_latency_keeps_the_gap_and_the_fuel_whenever_the_solve_runs() {
     let road = Arc::new(hilly_road());
@@ -447,29 +474,25 @@ fn a_solve_latency_keeps_the_gap_and_the_fuel_whenever_the_solve_runs() {
         &sensors,
         &clk,
     );
-    let params = presets::vecto40t();
-    let mut eager = SolveEagerly(MpcFollower::new(
+    let mpc = MpcFollower::new(
         late.clone(),
         perfect(&leader),
         Arc::clone(&road),
-        &params,
-    ));
-    let start = FollowerStart {
-        params,
-        gap_m: DESIRED_GAP,
-        v0: 80.0 / 3.6,
-        control_dt: 0.1,
-    };
-    let eager_run = run_follower(&road, &leader, &start, &mut eager, &sensors, 7, &clk);
+        &presets::vecto40t(),
+    );
+    let (eager_run, eager) = follow_instrumented(&road, &leader, mpc, true, &sensors, &clk);
     eprintln!("{}", describe("latency 0", &now, &mpc_now));
     eprintln!("{}", describe("latency 0.5 s, lazy", &lazy, &mpc_lazy));
-    eprintln!("{}", describe("latency 0.5 s, eager", &eager_run, &eager.0));
+    eprintln!(
+        "{}",
+        describe("latency 0.5 s, eager", &eager_run, &eager.mpc)
+    );
     // Where the solve ran changes nothing.
     assert_eq!(lazy.totals.totals.fuel_kg, eager_run.totals.totals.fuel_kg);
     assert_eq!(lazy.totals.min_gap_m, eager_run.totals.min_gap_m);
     assert_eq!(
         mpc_lazy.solve_times_ms().len(),
-        eager.0.solve_times_ms().len()
+        eager.mpc.solve_times_ms().len()
     );
     // Safety holds, and with perfect information the plans lose nothing to the 0.5 s: the own
     // truck is predicted over it, the leader is known. Allowed: twice the MPC's resolution
@@ -496,30 +519,17 @@ fn a_solve_phase_moves_the_regular_solves_onto_its_grid() {
     let clk = clock(60.0, 3000.0);
     let mut cc = CruiseControl::new(SetSpeeds::default());
     let leader = leader_run(&road, &mut cc, &clk);
-    let params = presets::vecto40t();
-    let start = FollowerStart {
-        params: params.clone(),
-        gap_m: DESIRED_GAP,
-        v0: 80.0 / 3.6,
-        control_dt: 0.1,
-    };
     for phase in [0.0, 0.3, 0.7] {
         let mut mpc = MpcFollower::new(
             MpcConfig::default(),
             perfect(&leader),
             Arc::clone(&road),
-            &params,
+            &presets::vecto40t(),
         );
         mpc.set_solve_phase(phase);
-        let mut solve_times = Vec::new();
-        let mut seen = 0;
         let sensors = SensorConfig::default();
-        let mut observer = RecordSolves {
-            inner: &mut mpc,
-            solve_times: &mut solve_times,
-            seen: &mut seen,
-        };
-        run_follower(&road, &leader, &start, &mut observer, &sensors, 7, &clk);
+        let (_, follower) = follow_instrumented(&road, &leader, mpc, false, &sensors, &clk);
+        let solve_times = follower.solve_times;
         // The first solve at the first step (t = 0), every later one on the phase's grid, one
         // per second.
         assert!(solve_times[0].abs() < 1e-9, "{solve_times:?}");
@@ -532,34 +542,5 @@ fn a_solve_phase_moves_the_regular_solves_onto_its_grid() {
             "{}",
             solve_times.len()
         );
-    }
-}
-
-/// Notes the time of every control step at which the inner follower solved.
-struct RecordSolves<'a> {
-    inner: &'a mut MpcFollower,
-    solve_times: &'a mut Vec<f64>,
-    seen: &'a mut usize,
-}
-
-impl FollowerController for RecordSolves<'_> {
-    fn name(&self) -> &'static str {
-        "mpc_recorded"
-    }
-
-    fn command(
-        &mut self,
-        input: &leadpredict::follow::FollowerInput,
-        truck: &Truck,
-        road: &Road,
-        dt: f64,
-    ) -> Command {
-        let cmd = self.inner.command(input, truck, road, dt);
-        let n = self.inner.solve_times_ms().len();
-        if n > *self.seen {
-            self.solve_times.push(input.t);
-            *self.seen = n;
-        }
-        cmd
     }
 }

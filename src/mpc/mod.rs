@@ -366,8 +366,6 @@ struct Forces {
 struct PendingSolve {
     t0: f64,
     inst: QpInstance,
-    /// The leader prediction the instance was built for.
-    prediction: Trajectory,
     /// Filled by [`MpcFollower::solve_pending`].
     result: Option<QpResult>,
 }
@@ -845,7 +843,6 @@ impl MpcFollower {
         let Some(PendingSolve {
             t0,
             inst,
-            prediction,
             result: Some(res),
         }) = self.pending.take()
         else {
@@ -857,6 +854,9 @@ impl MpcFollower {
             self.next_solve_t = t;
             return;
         }
+        // `self.prediction` is still the one the pending instance was built for: only building an
+        // instance sets it, and a solve at once drops the pending one.
+        let prediction = self.prediction.clone();
         if self.adopt(t0, inst, prediction, res).is_some() {
             // Solve again at once (the failure shows as the QP status meanwhile).
             self.next_solve_t = t;
@@ -1050,7 +1050,6 @@ impl FollowerController for MpcFollower {
                     self.pending = Some(PendingSolve {
                         t0: t + latency,
                         inst,
-                        prediction: self.prediction.clone(),
                         result: None,
                     });
                 }

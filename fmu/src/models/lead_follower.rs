@@ -269,8 +269,12 @@ impl ModelInstance for LeadFollowerModel {
     fn step(&mut self, values: &mut Values, t: f64, h: f64) -> Result<(), String> {
         // The learning predictors count samples of their model's period; longer steps give them
         // sparser samples than they assume (shorter ones are thinned, see predict::SampledEvery).
-        if let Some(period) = self.predictor().sample_period_s() {
-            if h > 1.5 * period && !self.warned_step {
+        let period = match self.warned_step {
+            false => self.predictor().sample_period_s(),
+            true => None,
+        };
+        if let Some(period) = period {
+            if h > 1.5 * period {
                 self.warned_step = true;
                 self.warning = Some(format!(
                     "communicationStepSize = {h} s is longer than the {period} s samples predictor \
