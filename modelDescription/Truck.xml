@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="Truck" guid="{e56e9757-46bd-5a98-ad9c-d9c64ba3d2a3}" description="Longitudinal heavy truck on a road profile (thesis eq. 3.11, RK4), self-driven by CC+DHSC or LACC, or driven by torque and brake inputs" author="leadpredict contributors" version="0.1.0" license="MIT OR Apache-2.0" generationTool="leadpredict-fmu 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="Truck" guid="{6682e977-877c-5f46-8caa-3b4a57b21269}" description="Longitudinal heavy truck on a road profile (thesis eq. 3.11, RK4), self-driven by CC+DHSC or LACC, or driven by torque and brake inputs" author="leadpredict contributors" version="0.1.0" license="MIT OR Apache-2.0" generationTool="leadpredict-fmu 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="Truck" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="false" canSerializeFMUstate="false" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="1"><BaseUnit/></Unit>
@@ -36,8 +36,8 @@
       <Real unit="m2" min="1.0" max="15.0" start="5.6"/>
     </ScalarVariable>
     <!-- index 4 -->
-    <ScalarVariable name="past_road_end" valueReference="12" description="What a step that takes the truck past the end of the road profile does: 0 (default) holds the last grade and returns fmi2Warning once, with a message; 1 returns fmi2Error (the simulation should have ended at the road&apos;s end)" causality="parameter" variability="fixed" initial="exact">
-      <Integer min="0" max="1" start="0"/>
+    <ScalarVariable name="past_road_end" valueReference="12" description="What happens when the truck passes the end of the road profile: 0 (default) the last grade is held and the step returns fmi2Warning once, with a message; 1 the step returns fmi2Error (the simulation should have ended at the road&apos;s end); 2 the profile is driven again from its start, copies laid end to end up to 2000 km (elevation continuing), then as 0" causality="parameter" variability="fixed" initial="exact">
+      <Integer min="0" max="2" start="0"/>
     </ScalarVariable>
     <!-- index 5 -->
     <ScalarVariable name="mu" valueReference="11" description="Tyre-road friction: braking (retarder and service brake) is capped at mu m g" causality="parameter" variability="fixed" initial="exact">

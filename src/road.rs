@@ -248,6 +248,27 @@ impl Road {
         (0..=n).map(|k| self.angle(s + k as f64 * ds)).collect()
     }
 
+    /// This profile driven again and again: copies laid end to end (each starting where the
+    /// previous one ends, elevation continuing) until the road is at least `min_length` m long.
+    /// The grade jumps at each seam from the profile's last grade to its first, as a real loop
+    /// of the same road would.
+    pub fn repeated(&self, min_length: f64) -> Road {
+        let period = self.length();
+        let copies = (min_length / period).ceil().max(1.0) as usize;
+        let n = self.s.len();
+        let mut s = Vec::with_capacity(n * copies);
+        let mut grade = Vec::with_capacity(n * copies);
+        for k in 0..copies {
+            s.extend(self.s.iter().map(|x| x + k as f64 * period));
+            grade.extend_from_slice(&self.grade);
+        }
+        let mut road = Road::from_bins(&self.name, s, grade)
+            .expect("copies of a valid profile laid end to end stay valid");
+        // from_bins takes the last bin's length from the one before it; keep the profile's own.
+        road.last_len = self.last_len;
+        road
+    }
+
     /// Bin starts and grades (for exporters such as the SUMO network builder).
     pub fn bins(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
         self.s.iter().copied().zip(self.grade.iter().copied())
@@ -341,6 +362,31 @@ mod tests {
         // Anywhere else it is still a bad field.
         let inner = "s_m,grade\n0,\u{feff}0.01\n";
         assert!(Road::parse_csv(inner, Path::new("x.csv"), "x").is_err());
+    }
+
+    #[test]
+    fn a_repeated_road_is_the_profile_again_after_each_period() {
+        let road = RoadBuilder::new("t", 10.0)
+            .flat(100.0)
+            .ramp(200.0, 0.02)
+            .ramp(50.0, -0.01)
+            .build();
+        let period = road.length();
+        let rep = road.repeated(2.5 * period);
+        assert_eq!(rep.len(), 3 * road.len());
+        assert_eq!(rep.end(), road.start() + 3.0 * period);
+        let rise = road.elevation(road.end()) - road.elevation(road.start());
+        for k in 0..3 {
+            for x in [0.0, 55.0, 150.0, 305.0, 349.0] {
+                let s = road.start() + x;
+                let sk = s + k as f64 * period;
+                assert_eq!(rep.grade(sk), road.grade(s), "copy {k} at {x} m");
+                let dz = rep.elevation(sk) - road.elevation(s) - k as f64 * rise;
+                assert!(dz.abs() < 1e-9, "copy {k} at {x} m: elevation off by {dz}");
+            }
+        }
+        // A road already long enough stays one copy.
+        assert_eq!(road.repeated(period).len(), road.len());
     }
 
     #[test]

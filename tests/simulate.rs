@@ -212,3 +212,45 @@ fn an_edited_scenario_derives_its_values_again() {
     let err = sc.with_file(bad).unwrap_err().to_string();
     assert!(err.contains("follower.mass_kg"), "{err}");
 }
+
+#[test]
+fn a_repeated_road_is_driven_again_lap_after_lap() {
+    // The two-hills road starts and ends level, so each lap after the first drives exactly the
+    // same profile at the same cruise state: a leader's fuel over three laps is three times one
+    // lap's, up to the first lap's start (the truck starts at its set speed, so the transient is
+    // small: 1 % of three laps is about 30 s of cruising fuel).
+    let dir = tempfile::tempdir().unwrap();
+    let lap =
+        leadpredict::cmd::simulate::run(&short_scenario(dir.path(), ""), &dir.path().join("one"))
+            .unwrap();
+    let road_m = 8000.0;
+    let three = short_scenario(
+        dir.path(),
+        &format!(
+            "[sim]\npast_road_end = \"repeat\"\ndistance_m = {}\n",
+            3.0 * road_m - 24.0
+        ),
+    );
+    let laps = leadpredict::cmd::simulate::run(&three, &dir.path().join("three")).unwrap();
+    assert!(
+        (laps.leader.distance_m - 3.0 * lap.leader.distance_m).abs() < 50.0,
+        "leader drove {} m, one lap {} m",
+        laps.leader.distance_m,
+        lap.leader.distance_m
+    );
+    let ratio = laps.leader.fuel_kg / (3.0 * lap.leader.fuel_kg);
+    assert!(
+        (ratio - 1.0).abs() < 0.01,
+        "three laps / 3 one lap = {ratio}"
+    );
+    // Without `repeat` the same distance is refused, and the message says how to ask for it.
+    let stop = short_scenario(
+        dir.path(),
+        &format!("[sim]\ndistance_m = {}\n", 3.0 * road_m - 24.0),
+    );
+    let err = Scenario::load(&stop).unwrap_err().to_string();
+    assert!(
+        err.contains("sim.distance_m") && err.contains("past_road_end"),
+        "{err}"
+    );
+}

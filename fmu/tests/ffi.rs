@@ -477,4 +477,51 @@ fn passing_the_road_end_warns_once_or_fails_when_asked() {
         .map(|k| fmi2DoStep(g.c, k as f64, 1.0, FMI2_TRUE))
         .collect();
     assert!(statuses.contains(&Status::Error), "{statuses:?}");
+    // 2: the profile again from its start, without a word; the grade output past the end is
+    // the profile's grade one period back.
+    let road = leadpredict::road::Road::from_csv(&path).unwrap();
+    let r = near_end(2);
+    for k in 0..6 {
+        assert_eq!(fmi2DoStep(r.c, k as f64, 1.0, FMI2_TRUE), Status::Ok);
+        let s = get_real(&r, vr::S).1;
+        let want = road.grade(if s > end { s - road.length() } else { s });
+        assert_eq!(get_real(&r, vr::GRADE).1, want, "at s = {s}");
+    }
+    assert!(get_real(&r, vr::S).1 > end + 50.0);
+}
+
+#[test]
+fn the_lead_follower_says_when_its_truck_passes_the_road_end() {
+    use leadpredict_fmu::models::lead_follower::vr as lf;
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../scenarios/roads")
+        .join(leadpredict_fmu::models::truck::DEFAULT_ROAD);
+    let end = leadpredict::road::Road::from_csv(&path).unwrap().end();
+    let run = |policy: i32| {
+        let f = lead_follower(24.0);
+        let value = [policy];
+        let set = unsafe { fmi2SetInteger(f.c, &lf::PAST_ROAD_END, 1, value.as_ptr()) };
+        assert_eq!(set, Status::Ok);
+        initialize(&f);
+        // The importer's plant drives on past the end at 22 m/s (s_own is its GPS), until
+        // an error ends the instance.
+        let mut statuses = Vec::new();
+        for k in 0..4 {
+            let s = end - 30.0 + 22.0 * k as f64;
+            assert_eq!(set_real(&f, lf::S_OWN, s), Status::Ok);
+            statuses.push(fmi2DoStep(f.c, k as f64, 1.0, FMI2_TRUE));
+            if statuses.last() == Some(&Status::Error) {
+                break;
+            }
+        }
+        statuses
+    };
+    let held = run(0);
+    assert_eq!(
+        held.iter().filter(|s| **s == Status::Warning).count(),
+        1,
+        "{held:?}"
+    );
+    assert!(run(1).contains(&Status::Error));
+    assert!(run(2).iter().all(|s| *s == Status::Ok));
 }

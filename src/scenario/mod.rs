@@ -73,7 +73,24 @@ pub struct SimSection {
     /// Tyre-road friction of both trucks (`crate::limits::MU`): braking is capped at `mu m g`
     /// in the plants and in what the followers plan with.
     pub mu: f64,
+    /// What happens at the end of the road profile: `stop` (default; a `distance_m` beyond the
+    /// road is refused) or `repeat` (the profile is driven again from its start, as often as
+    /// `distance_m` or `duration_s` needs, see [`Road::repeated`]).
+    pub past_road_end: PastRoadEnd,
 }
+
+/// See [`SimSection::past_road_end`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PastRoadEnd {
+    #[default]
+    Stop,
+    Repeat,
+}
+
+/// Road beyond the leader's stopping point that a repeated road keeps for the previews of the
+/// predictors and the MPC (150 s at up to 30 m/s, with margin) [m].
+const REPEAT_PREVIEW_M: f64 = 10_000.0;
 
 impl Default for SimSection {
     fn default() -> Self {
@@ -86,6 +103,7 @@ impl Default for SimSection {
             leader_log_dt_s: 1.0,
             drafting: true,
             mu: crate::vehicle::DRY_ASPHALT_MU,
+            past_road_end: PastRoadEnd::Stop,
         }
     }
 }
@@ -307,6 +325,7 @@ impl Scenario {
         road_file: PathBuf,
         road: Road,
     ) -> Result<Scenario, ScenarioError> {
+        let road = repeat_if_asked(&raw, road);
         validate(&raw, &road).map_err(|e| invalid(path, e))?;
         let mut leader_params =
             truck_params(&raw.leader.truck(), "leader").map_err(|e| invalid(path, e))?;
@@ -453,6 +472,25 @@ fn road_distance(raw: &ScenarioFile, road: &Road) -> f64 {
     road.end() - road.start() - road_gap(raw)
 }
 
+/// The road the run needs: with `past_road_end = "repeat"`, copies of the profile until the
+/// leader's `distance_m` (or `duration_s` at its DHSC speed, with margin) and the previews
+/// beyond it fit; otherwise `road` itself.
+fn repeat_if_asked(raw: &ScenarioFile, road: Road) -> Road {
+    if raw.sim.past_road_end != PastRoadEnd::Repeat {
+        return road;
+    }
+    let drive = match (raw.sim.distance_m, raw.sim.duration_s) {
+        (Some(d), _) => d,
+        (None, Some(t)) => 1.2 * t * kmh(raw.leader.v_dhsc_kmh.max(raw.leader.v_cc_kmh)),
+        (None, None) => return road,
+    };
+    // Invalid values are refused by `validate` on the road as it is.
+    if !(drive.is_finite() && drive > 0.0) || drive > 1e8 {
+        return road;
+    }
+    road.repeated(drive + road_gap(raw) + REPEAT_PREVIEW_M)
+}
+
 /// The follower's initial gap [m].
 fn road_gap(raw: &ScenarioFile) -> f64 {
     raw.follower
@@ -520,7 +558,10 @@ fn validate(raw: &ScenarioFile, road: &Road) -> Result<(), FieldError> {
     if let Some(d) = sim.distance_m {
         check::positive("sim.distance_m", d)?;
         check::ensure(d <= on_road + 1e-6, "sim.distance_m", || {
-            format!("{d} m is longer than the road ahead of the leader ({on_road:.0} m)")
+            format!(
+                "{d} m is longer than the road ahead of the leader ({on_road:.0} m); \
+                 set [sim] past_road_end = \"repeat\" to drive the profile again"
+            )
         })?;
     }
     check::non_negative("compare.train_until_s", raw.compare.train_until_s)?;

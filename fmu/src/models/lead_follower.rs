@@ -22,7 +22,7 @@ use leadpredict::sensor::{GpsReading, RadarReading};
 use leadpredict::vehicle::{Command, Drafting, Truck, DRY_ASPHALT_MU};
 
 use super::truck::{substeps, DEFAULT_ROAD};
-use super::{road_from_parameters, truck_params};
+use super::{road_with_end, truck_params, RoadEnd, PAST_ROAD_END_DOC};
 use crate::table::*;
 
 pub mod vr {
@@ -42,6 +42,7 @@ pub mod vr {
     pub const DRAFTING: u32 = 13;
     pub const ROAD_GRADE_TABLE: u32 = 14;
     pub const MU: u32 = 15;
+    pub const PAST_ROAD_END: u32 = 16;
 
     pub const V_OWN: u32 = 100;
     pub const S_OWN: u32 = 101;
@@ -96,6 +97,7 @@ const VARIABLES: &[Variable] = &[
     real_parameter("leader_length", vr::LEADER_LENGTH, 0.0, "m", 0.0, 30.0, "Added to the radar gap to place the leader (0: positions are compared directly)"),
     string_parameter("road_file", vr::ROAD_FILE, DEFAULT_ROAD, "Road profile CSV (columns s_m, grade): a file name inside the FMU's resources/ directory, or an absolute path or file:// URI of the user's own road; ignored when road_grade_table is set"),
     string_parameter("road_grade_table", vr::ROAD_GRADE_TABLE, "", "The road as a parameter instead of road_file: entries s_m,grade separated by semicolons, positions increasing [m], grades as fractions (rise/run), e.g. \"0,0;1000,0.02;1500,-0.01\" (grade 0 from 0 m, 2 % uphill from 1000 m, 1 % downhill from 1500 m; the last grade holds to the end)"),
+    integer_parameter("past_road_end", vr::PAST_ROAD_END, 0, 0, 2, PAST_ROAD_END_DOC),
     real_parameter("max_step", vr::MAX_STEP, 0.1, "s", 1.0e-3, 10.0, "Internal step of the own-truck model used for gear prediction; set it to the plant's max_step"),
     real_input("v_own", vr::V_OWN, 0.0, "m/s", 0.0, 60.0, "Own speed (GPS)"),
     real_input("s_own", vr::S_OWN, 0.0, "m", -1.0e8, 1.0e8, "Own position along the road (GPS)"),
@@ -178,6 +180,7 @@ struct LeadFollowerModel {
     leader_length: f64,
     max_step: f64,
     drafting: Option<Drafting>,
+    road_end: RoadEnd,
     /// Said once per instance: steps too long for the predictor's model.
     warned_step: bool,
     warning: Option<String>,
@@ -185,12 +188,14 @@ struct LeadFollowerModel {
 
 fn build(values: &mut Values, ctx: &BuildContext) -> Result<Box<dyn ModelInstance>, String> {
     let params = truck_params(values, vr::TRUCK_PRESET, vr::MASS, vr::CD_A, vr::MU)?;
-    let road = Arc::new(road_from_parameters(
+    let (road, road_end) = road_with_end(
         values,
         vr::ROAD_FILE,
         vr::ROAD_GRADE_TABLE,
+        vr::PAST_ROAD_END,
         ctx,
-    )?);
+    )?;
+    let road = Arc::new(road);
     let desired = values.real(vr::DESIRED_GAP);
     let safe = values.real(vr::SAFE_GAP);
     let safe = if safe == 0.0 {
@@ -244,6 +249,7 @@ fn build(values: &mut Values, ctx: &BuildContext) -> Result<Box<dyn ModelInstanc
         leader_length,
         max_step: values.real(vr::MAX_STEP),
         drafting,
+        road_end,
         warned_step: false,
         warning: None,
     };
@@ -372,6 +378,13 @@ impl ModelInstance for LeadFollowerModel {
             self.shadow.step(&self.road, &plant_cmd, dt);
         }
         let v_model = self.shadow.v;
+        if let Some(warning) = self.road_end.check(&self.road, self.shadow.s)? {
+            // Keep a step-length warning of the same step.
+            self.warning = Some(match self.warning.take() {
+                Some(earlier) => format!("{earlier}; {warning}"),
+                None => warning,
+            });
+        }
 
         let (v_ref, qp, fallback) = match &self.follower {
             Follower::Mpc(mpc) => (

@@ -30,6 +30,64 @@ pub fn truck_params(
     Ok(params)
 }
 
+/// Description of the `past_road_end` parameter, the same in every model.
+pub const PAST_ROAD_END_DOC: &str = "What happens when the truck passes the end of the road profile: 0 (default) the last grade is held and the step returns fmi2Warning once, with a message; 1 the step returns fmi2Error (the simulation should have ended at the road's end); 2 the profile is driven again from its start, copies laid end to end up to 2000 km (elevation continuing), then as 0";
+
+/// How far a repeated road reaches [m]: about 24 h at 85 km/h, and a bound on its memory
+/// (3 numbers per profile bin and copy).
+pub const REPEATED_ROAD_M: f64 = 2.0e6;
+
+/// What a model does past the end of its road (`past_road_end`).
+pub struct RoadEnd {
+    is_error: bool,
+    repeated: bool,
+    warned: bool,
+}
+
+/// The road of a model (see [`road_from_parameters`]), repeated when `past_road_end` = 2, and
+/// what to do past its end.
+pub fn road_with_end(
+    values: &Values,
+    road_file: u32,
+    grade_table: u32,
+    past_road_end: u32,
+    ctx: &BuildContext,
+) -> Result<(Road, RoadEnd), String> {
+    let road = road_from_parameters(values, road_file, grade_table, ctx)?;
+    let policy = values.integer(past_road_end);
+    let end = RoadEnd {
+        is_error: policy == 1,
+        repeated: policy == 2,
+        warned: false,
+    };
+    let road = if end.repeated {
+        road.repeated(REPEATED_ROAD_M)
+    } else {
+        road
+    };
+    Ok((road, end))
+}
+
+impl RoadEnd {
+    /// After a step that left the truck at `s`: an error (policy 1) or, once, a warning for the
+    /// importer when `s` is past the road's end.
+    pub fn check(&mut self, road: &Road, s: f64) -> Result<Option<String>, String> {
+        if s <= road.end() || self.warned {
+            return Ok(None);
+        }
+        let what = format!(
+            "the truck passed the end of the {}road profile ({:.0} m) at s = {s:.0} m",
+            if self.repeated { "repeated " } else { "" },
+            road.end(),
+        );
+        if self.is_error {
+            return Err(format!("{what} (past_road_end = 1)"));
+        }
+        self.warned = true;
+        Ok(Some(format!("{what}; the last grade is held from here on")))
+    }
+}
+
 /// The road of a model: the `road_grade_table` parameter when it is not empty (for importers
 /// that pass data as parameters rather than files), else the file named by `road_file`.
 pub fn road_from_parameters(

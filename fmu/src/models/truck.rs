@@ -7,7 +7,7 @@ use leadpredict::limits::{MASS_KG, MU, SET_SPEED_MPS};
 use leadpredict::road::Road;
 use leadpredict::vehicle::{Command, Drafting, Truck, DRY_ASPHALT_MU};
 
-use super::{road_from_parameters, truck_params};
+use super::{road_with_end, truck_params, RoadEnd, PAST_ROAD_END_DOC};
 use crate::table::*;
 
 pub mod vr {
@@ -50,7 +50,7 @@ const VARIABLES: &[Variable] = &[
     string_parameter("truck_preset", vr::TRUCK_PRESET, "vecto40t", "Truck preset: vecto40t (VECTO generic 40 t, 12-speed AMT) or thesis (thesis Table 3.2, one gear)"),
     real_parameter("mass", vr::MASS, 40_000.0, "kg", MASS_KG.0, MASS_KG.1, "Vehicle mass (replaces the preset's)"),
     real_parameter("cd_a", vr::CD_A, 5.6, "m2", 1.0, 15.0, "Drag area c_d A (replaces the preset's)"),
-    integer_parameter("past_road_end", vr::PAST_ROAD_END, 0, 0, 1, "What a step that takes the truck past the end of the road profile does: 0 (default) holds the last grade and returns fmi2Warning once, with a message; 1 returns fmi2Error (the simulation should have ended at the road's end)"),
+    integer_parameter("past_road_end", vr::PAST_ROAD_END, 0, 0, 2, PAST_ROAD_END_DOC),
     real_parameter("mu", vr::MU, DRY_ASPHALT_MU, "1", MU.0, MU.1, "Tyre-road friction: braking (retarder and service brake) is capped at mu m g"),
     string_parameter("controller", vr::CONTROLLER, "inputs", "Who drives: inputs (a follower plant: engine_torque_cmd and brake_force_cmd drive it), or the truck's own cruise control, cc (CC with downhill speed control) or lacc (look-ahead CC), for a leader"),
     real_parameter("v_cc", vr::V_CC, 80.0 / 3.6, "m/s", SET_SPEED_MPS.0, SET_SPEED_MPS.1, "Cruise set speed v_CC (cc, lacc)"),
@@ -98,9 +98,7 @@ struct TruckModel {
     driver: Driver,
     max_step: f64,
     fuel_rate: f64,
-    /// `past_road_end` = 1: passing the road's end is an error, not a warning.
-    road_end_is_error: bool,
-    warned_road_end: bool,
+    road_end: RoadEnd,
     warning: Option<String>,
 }
 
@@ -131,7 +129,13 @@ fn build(values: &mut Values, ctx: &BuildContext) -> Result<Box<dyn ModelInstanc
             Driver::Own(control::make(kind, speeds))
         }
     };
-    let road = road_from_parameters(values, vr::ROAD_FILE, vr::ROAD_GRADE_TABLE, ctx)?;
+    let (road, road_end) = road_with_end(
+        values,
+        vr::ROAD_FILE,
+        vr::ROAD_GRADE_TABLE,
+        vr::PAST_ROAD_END,
+        ctx,
+    )?;
     let truck = Truck::new(params, values.real(vr::S0), values.real(vr::V0));
     let model = TruckModel {
         truck,
@@ -139,8 +143,7 @@ fn build(values: &mut Values, ctx: &BuildContext) -> Result<Box<dyn ModelInstanc
         driver,
         max_step: values.real(vr::MAX_STEP),
         fuel_rate: 0.0,
-        road_end_is_error: values.integer(vr::PAST_ROAD_END) == 1,
-        warned_road_end: false,
+        road_end,
         warning: None,
     };
     model.write_outputs(values);
@@ -206,17 +209,8 @@ impl ModelInstance for TruckModel {
             self.truck.step(&self.road, &cmd, dt);
         }
         self.fuel_rate = (self.truck.fuel_g - fuel_before) / h;
-        if self.truck.s > self.road.end() && !self.warned_road_end {
-            let what = format!(
-                "the truck passed the end of the road profile ({:.0} m) at s = {:.0} m",
-                self.road.end(),
-                self.truck.s
-            );
-            if self.road_end_is_error {
-                return Err(format!("{what} (past_road_end = 1)"));
-            }
-            self.warned_road_end = true;
-            self.warning = Some(format!("{what}; the last grade is held from here on"));
+        if let Some(warning) = self.road_end.check(&self.road, self.truck.s)? {
+            self.warning = Some(warning);
         }
         if !(self.truck.s.is_finite() && self.truck.v.is_finite()) {
             return Err(format!(
