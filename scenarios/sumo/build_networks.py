@@ -312,6 +312,17 @@ NETWORKS = {
         900,
         90,
     ),
+    # Held out (never tuned on): the whole 25.8 km VECTO regional-delivery profile, denser traffic
+    # than hilly20; same platoons (3, 4, 2 trucks).
+    "regional26": (
+        "vecto301_regional_delivery_10m.csv",
+        0.0,
+        None,
+        [("p1", 0.0, "truck_lead_cc", 2), ("p2", 45.0, "truck_lead_lacc", 3), ("p3", 90.0, "truck_lead_cc", 1)],
+        1800,
+        900,
+        90,
+    ),
     # Level straight 10 km, one CC leader and one follower, no other traffic.
     "flat10": (None, 0.0, 10_000.0, [], 600, 0, 0, FLAT10_VEHICLES),
 }
