@@ -1,6 +1,7 @@
 //! `leadpredict._core`: the Rust core for Python. Roads and truck presets ([`road`]), every
 //! predictor by name ([`predictor`]), the predictor + MPC follower ([`follower`]) and the
-//! commands returning what their JSON/CSV files hold ([`commands`]). Errors become
+//! commands returning what their JSON/CSV files hold ([`commands`]); `leadpredict-sumo`'s
+//! scenarios and trucks for TraCI scripts ([`sumo`]). Errors become
 //! `leadpredict.LeadpredictError` with the CLI's message.
 
 mod commands;
@@ -8,6 +9,7 @@ mod convert;
 mod follower;
 mod predictor;
 mod road;
+mod sumo;
 
 use pyo3::prelude::*;
 
@@ -30,5 +32,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     predictor::register(m)?;
     follower::register(m)?;
     commands::register(m)?;
+    sumo::register(m)?;
     Ok(())
 }

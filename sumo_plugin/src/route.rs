@@ -45,18 +45,45 @@ fn shape_bins(shape: &[[f64; 3]], lane_length: f64, offset: f64, bins: &mut Vec<
 impl RouteGeometry {
     /// Reads the lane shapes of `edges` from SUMO.
     pub fn build(sumo: &Sumo, name: &str, edges: &[String]) -> Result<RouteGeometry> {
+        let mut lanes = Vec::with_capacity(edges.len());
+        let mut starts = Vec::with_capacity(edges.len());
+        let mut start = 0.0;
+        for (i, edge) in edges.iter().enumerate() {
+            let lane = format!("{edge}_0");
+            lanes.push((sumo.lane_length(&lane)?, sumo.lane_shape(&lane)?));
+            starts.push(start);
+            if i + 1 < edges.len() {
+                start += sumo.distance_road(edge, 0.0, &edges[i + 1], 0.0)?;
+            }
+        }
+        Self::from_lanes(name, edges, &lanes, starts)
+    }
+
+    /// The geometry from each edge's rightmost lane (`(length, 3D shape)`) and the route
+    /// distance to each edge's start (SUMO's driving distance, junctions included): what
+    /// [`RouteGeometry::build`] reads from SUMO, given by a TraCI client instead.
+    pub fn from_lanes(
+        name: &str,
+        edges: &[String],
+        lanes: &[(f64, Vec<[f64; 3]>)],
+        offsets: Vec<f64>,
+    ) -> Result<RouteGeometry> {
         if edges.is_empty() {
             return Err(SumoError::Sumo(format!("route of {name} has no edges")));
         }
-        let mut offsets = Vec::with_capacity(edges.len());
-        let mut lengths = Vec::with_capacity(edges.len());
+        if lanes.len() != edges.len() || offsets.len() != edges.len() {
+            return Err(SumoError::Sumo(format!(
+                "route of {name}: {} edges but {} lanes and {} edge offsets",
+                edges.len(),
+                lanes.len(),
+                offsets.len()
+            )));
+        }
+        let lengths: Vec<f64> = lanes.iter().map(|(length, _)| *length).collect();
         let mut bins: Vec<(f64, f64)> = Vec::new();
-        let mut offset = 0.0;
         let mut prev_end_z: Option<f64> = None;
-        for (i, edge) in edges.iter().enumerate() {
-            let lane = format!("{edge}_0");
-            let length = sumo.lane_length(&lane)?;
-            let shape = sumo.lane_shape(&lane)?;
+        for (i, (length, shape)) in lanes.iter().enumerate() {
+            let offset = offsets[i];
             if let (Some(z_end), Some(first)) = (prev_end_z, shape.first()) {
                 // The junction between two edges: a straight ramp between their end heights.
                 let prev_end = offsets[i - 1] + lengths[i - 1];
@@ -65,13 +92,8 @@ impl RouteGeometry {
                     bins.push((prev_end, (first[2] - z_end) / gap));
                 }
             }
-            offsets.push(offset);
-            lengths.push(length);
-            shape_bins(&shape, length, offset, &mut bins);
+            shape_bins(shape, *length, offset, &mut bins);
             prev_end_z = shape.last().map(|p| p[2]);
-            if i + 1 < edges.len() {
-                offset += sumo.distance_road(edge, 0.0, &edges[i + 1], 0.0)?;
-            }
         }
         bins.dedup_by(|b, a| b.0 <= a.0 + 1e-6);
         let (s, grade): (Vec<f64>, Vec<f64>) = bins.into_iter().unzip();

@@ -89,7 +89,7 @@ pub fn default_follower(
 }
 
 /// A stable per-vehicle sensor seed (FNV-1a of the id over the scenario's seed).
-fn seed_for(base: u64, id: &str) -> u64 {
+pub fn seed_for(base: u64, id: &str) -> u64 {
     const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
     const FNV_PRIME: u64 = 0x0100_0000_01b3;
     id.bytes().fold(FNV_OFFSET ^ base, |h, b| {
