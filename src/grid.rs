@@ -6,9 +6,9 @@
 //! A plan file (relative paths against the plan's directory):
 //!
 //! ```toml
-//! run = "compare"            # or "simulate"
+//! run = "compare"            # or "simulate", or "sumo" (leadpredict-sumo scenario files)
 //! scenarios = ["../long_haul_cc.toml", "../long_haul_lacc.toml"]
-//! seeds = [1, 2]             # optional: an axis on `sim.seed`
+//! seeds = [1, 2]             # optional: an axis on `sim.seed` (`seed` for "sumo")
 //! out = "results.csv"        # optional: where the study writes its rows (.csv or .parquet)
 //! [set]                      # optional: keys set in every cell
 //! "sim.distance_m" = 40000
@@ -30,6 +30,19 @@ use crate::scenario::Scenario;
 pub enum RunKind {
     Compare,
     Simulate,
+    /// `leadpredict-sumo run` on a SUMO scenario file (its TOML, not a core scenario); the
+    /// cell's top-level `seed` is SUMO's traffic seed and the sensor seed (`run --seed`).
+    Sumo,
+}
+
+impl RunKind {
+    /// The scenario key the plan's `seeds` set.
+    pub fn seed_key(self) -> &'static str {
+        match self {
+            RunKind::Compare | RunKind::Simulate => "sim.seed",
+            RunKind::Sumo => "seed",
+        }
+    }
 }
 
 /// One axis: the dotted scenario keys it sets (all to the same value) and its values.
@@ -112,12 +125,12 @@ impl Grid {
         Ok(())
     }
 
-    /// The axes, with `seeds` as a last axis on `sim.seed`.
+    /// The axes, with `seeds` as a last axis on the seed key ([`RunKind::seed_key`]).
     fn all_axes(&self) -> Vec<Axis> {
         let mut axes = self.axes.clone();
         if !self.seeds.is_empty() {
             axes.push(Axis {
-                keys: vec!["sim.seed".into()],
+                keys: vec![self.run.seed_key().into()],
                 values: self
                     .seeds
                     .iter()
@@ -179,6 +192,13 @@ impl Cell {
     /// The cell's scenario: the base file with its keys set, validated like any scenario file
     /// (an unknown key or a bad value is refused naming the file, the cell and the field).
     pub fn scenario(&self) -> anyhow::Result<Scenario> {
+        let text = toml::to_string(&self.table()?)?;
+        Scenario::parse(&text, &self.scenario).map_err(|e| anyhow!("cell `{}`: {e}", self.id))
+    }
+
+    /// The base file as a TOML table with the cell's keys set, not validated (a `sumo` cell's
+    /// file is `leadpredict-sumo`'s, which checks it).
+    pub fn table(&self) -> anyhow::Result<toml::Table> {
         let text = std::fs::read_to_string(&self.scenario)
             .with_context(|| format!("{}: cannot read scenario", self.scenario.display()))?;
         let mut table: toml::Table =
@@ -187,8 +207,7 @@ impl Cell {
             set_key(&mut table, key, value.clone())
                 .map_err(|e| anyhow!("{}: cell `{}`: {e}", self.scenario.display(), self.id))?;
         }
-        let text = toml::to_string(&table)?;
-        Scenario::parse(&text, &self.scenario).map_err(|e| anyhow!("cell `{}`: {e}", self.id))
+        Ok(table)
     }
 }
 
@@ -236,6 +255,15 @@ values = [6, 12, 24]
         assert_eq!(cells[6].scenario, Path::new("plans/b.toml"));
         let ids: std::collections::HashSet<_> = cells.iter().map(|c| &c.id).collect();
         assert_eq!(ids.len(), cells.len(), "ids must be unique");
+    }
+
+    /// Fails if `seeds` of a SUMO plan set the core's `sim.seed` (which leadpredict-sumo refuses).
+    #[test]
+    fn sumo_plans_seed_the_top_level_seed() {
+        let g = grid("run = \"sumo\"\nscenarios = [\"s.toml\"]\nseeds = [4, 5]\n");
+        let cells = g.cells();
+        assert_eq!(cells[1].id, "s seed=5");
+        assert_eq!(cells[1].overrides, [("seed".to_string(), toml::Value::Integer(5))]);
     }
 
     #[test]

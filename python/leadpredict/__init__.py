@@ -2,7 +2,8 @@
 
 The Rust core in-process: `Road`, truck presets, every `Predictor` by name, the `MpcFollower`,
 and the commands `simulate`, `compare`, `evaluate`, `sweep` returning what the CLI's JSON/CSV
-files hold. Errors raise `LeadpredictError` (a `ValueError`) with the CLI's message.
+files hold; `SumoScenario` and its `SumoTruck`s drive SUMO's trucks from a TraCI script as
+`leadpredict-sumo` does. Errors raise `LeadpredictError` (a `ValueError`) with the CLI's message.
 `python -m leadpredict.study plan.toml` runs a grid of them on Ray.
 """
 
@@ -11,11 +12,15 @@ from ._core import (
     MpcFollower,
     Predictor,
     Road,
+    SumoRoute,
+    SumoScenario,
+    SumoTruck,
     compare,
     evaluate,
     plan_cells,
     run_cell,
     simulate,
+    sumo_cell,
     truck_preset,
     truck_presets,
 )
@@ -26,12 +31,16 @@ __all__ = [
     "MpcFollower",
     "Predictor",
     "Road",
+    "SumoRoute",
+    "SumoScenario",
+    "SumoTruck",
     "compare",
     "evaluate",
     "frame",
     "plan_cells",
     "run_cell",
     "simulate",
+    "sumo_cell",
     "sweep",
     "truck_preset",
     "truck_presets",

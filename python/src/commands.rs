@@ -164,6 +164,11 @@ fn cell_result(grid: &Grid, cell: &Cell) -> anyhow::Result<String> {
             let (summary, _, _) = simulate_cmd::summarize(&sc, indicatif::ProgressBar::hidden())?;
             serde_json::to_string(&summary)?
         }
+        RunKind::Sumo => anyhow::bail!(
+            "cell `{}`: run = \"sumo\" cells run in a leadpredict-sumo process \
+             (leadpredict.study.run_sumo_cell), not in this one",
+            cell.id
+        ),
     })
 }
 
@@ -198,6 +203,64 @@ fn run_cell<'py>(py: Python<'py>, plan: PathBuf, index: usize) -> PyResult<Bound
     Ok(row.into_any())
 }
 
+/// Cell `index` of a `run = "sumo"` plan as the `leadpredict-sumo` scenario file it runs:
+/// `cell`, `scenario` (the base file), `toml` (its text with the cell's keys set and `sumocfg`
+/// made absolute, so the file may be written anywhere) and `seed` (the cell's top-level
+/// `seed`, or None: the file's and the .sumocfg's).
+#[pyfunction]
+fn sumo_cell<'py>(py: Python<'py>, plan: PathBuf, index: usize) -> PyResult<Bound<'py, PyAny>> {
+    let (id, scenario, text, seed) = (|| {
+        let grid = Grid::load(&plan)?;
+        anyhow::ensure!(
+            grid.run == RunKind::Sumo,
+            "{}: run = {:?}, not \"sumo\"",
+            plan.display(),
+            grid.run
+        );
+        let cells = grid.cells();
+        let cell = cells.get(index).ok_or_else(|| {
+            anyhow::anyhow!(
+                "{}: no cell {index}: the plan has {} cells",
+                plan.display(),
+                cells.len()
+            )
+        })?;
+        let mut table = cell.table()?;
+        let at = |msg: &str| anyhow::anyhow!("{}: cell `{}`: {msg}", cell.scenario.display(), cell.id);
+        let sumocfg = table
+            .get("sumocfg")
+            .and_then(|v| v.as_str())
+            .ok_or_else(|| at("no `sumocfg` (not a leadpredict-sumo scenario file)"))?;
+        let base = cell.scenario.parent().unwrap_or(std::path::Path::new("."));
+        let sumocfg = std::path::absolute(base.join(sumocfg))?;
+        table.insert(
+            "sumocfg".into(),
+            toml::Value::String(sumocfg.display().to_string()),
+        );
+        let seed = match table.get("seed") {
+            None => None,
+            Some(v) => Some(
+                v.as_integer()
+                    .and_then(|s| u64::try_from(s).ok())
+                    .ok_or_else(|| at(&format!("seed = {v}: expected a whole number >= 0")))?,
+            ),
+        };
+        anyhow::Ok((
+            cell.id.clone(),
+            cell.scenario.display().to_string(),
+            toml::to_string(&table)?,
+            seed,
+        ))
+    })()
+    .map_err(py_err)?;
+    let d = pyo3::types::PyDict::new(py);
+    d.set_item("cell", id)?;
+    d.set_item("scenario", scenario)?;
+    d.set_item("toml", text)?;
+    d.set_item("seed", seed)?;
+    Ok(d.into_any())
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(compare, m)?)?;
@@ -205,5 +268,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sweep, m)?)?;
     m.add_function(wrap_pyfunction!(plan_cells, m)?)?;
     m.add_function(wrap_pyfunction!(run_cell, m)?)?;
+    m.add_function(wrap_pyfunction!(sumo_cell, m)?)?;
     Ok(())
 }
