@@ -139,9 +139,92 @@ def sweep(
 ) -> list[dict[str, Any]]: ...
 
 class PlanCells(TypedDict):
-    run: Literal["compare", "simulate"]
+    run: Literal["compare", "simulate", "sumo"]
     out: Optional[str]
     cells: list[dict[str, Any]]
 
 def plan_cells(plan: Path) -> PlanCells: ...
 def run_cell(plan: Path, index: int) -> dict[str, Any]: ...
+
+class SumoCell(TypedDict):
+    cell: str
+    scenario: str
+    toml: str
+    seed: Optional[int]
+
+def sumo_cell(plan: Path, index: int) -> SumoCell:
+    """Cell `index` of a `run = "sumo"` plan as the leadpredict-sumo scenario file it runs: its
+    TOML text (the cell's keys set, `sumocfg` absolute) and the seed the cell sets (None: the
+    file's and the .sumocfg's)."""
+
+LeaderTuple = tuple[str, float, float, float]
+Lane = tuple[float, Sequence[tuple[float, float, float]]]
+
+class SumoScenario:
+    """A `leadpredict-sumo` scenario file (the TOML of `leadpredict-sumo run`), read and checked
+    as the plugin reads it; errors carry its messages naming the file and the field."""
+
+    @staticmethod
+    def from_toml(path: Path, seed: Optional[int] = None, end_s: Optional[float] = None) -> SumoScenario:
+        """`seed` and `end_s` override the file's as `leadpredict-sumo run --seed/--end` do (the
+        seed is also SUMO's traffic seed in `sumo_args`)."""
+    def sumo_args(self) -> list[str]:
+        """SUMO's command line without the binary, as the plugin starts SUMO."""
+    @property
+    def end_s(self) -> Optional[float]:
+        """Where the run stops [s]: the file's `end_s`, else the .sumocfg's end."""
+    @property
+    def seed(self) -> int:
+        """Seed of the trucks' sensor noise."""
+    @property
+    def radar_range_m(self) -> float: ...
+    @property
+    def control_period_s(self) -> float: ...
+    @property
+    def drafting(self) -> bool:
+        """Whether the drag depends on the gaps: then give `SumoTruck.step` the gap behind."""
+    def controller(self, vtype: str) -> Optional[Literal["cc", "lacc", "acc", "mpc"]]:
+        """The controller of a vType, or None: SUMO drives it."""
+    def route(self, name: str, edges: Sequence[str], lanes: Sequence[Lane],
+              offsets: Sequence[float]) -> SumoRoute:
+        """A route from each edge's rightmost lane, `(length [m], 3D shape)`, and SUMO's driving
+        distance to each edge's start [m]: the plugin's slope map."""
+    def truck(self, vehicle_id: str, vtype: str, route: SumoRoute, t: float, route_index: int,
+              road_id: str, lane_position_m: float, speed_mps: float) -> SumoTruck:
+        """A truck of a controlled vType that departed at `t` [s] where SUMO reports it."""
+
+class SumoRoute:
+    """One route of a SUMO scenario: route positions and the slope map."""
+
+    def position(self, route_index: int, road_id: str, lane_position_m: float) -> float:
+        """Distance along the route [m] of SUMO's (route index, road id, lane position)."""
+    @property
+    def length(self) -> float: ...
+    @property
+    def road(self) -> Road: ...
+
+class SumoTruck:
+    """A truck of a controlled vType: our truck model under the scenario's controller (CC/LACC
+    leader with its ACC, or the ACC/MPC follower) behind the plugin's safety layer."""
+
+    def step(self, t: float, dt_s: float, speed_mps: float, route_index: int, road_id: str,
+             lane_position_m: float, leader: Optional[LeaderTuple] = None,
+             gap_behind_m: Optional[float] = None) -> float:
+        """One SUMO step: SUMO's speed and route place, the vehicle ahead in radar range
+        `(id, gap [m], speed [m/s], length [m])` or None, the gap behind [m] or None; returns
+        the speed to ask SUMO for [m/s]."""
+    def solve_pending(self) -> None:
+        """Runs a pending QP solve (followers with `solve_latency_s` > 0)."""
+    @property
+    def controller(self) -> Literal["cc", "lacc", "acc", "mpc"]: ...
+    @property
+    def fuel_g(self) -> float:
+        """Fuel of the truck model so far (our VECTO map) [g]."""
+    @property
+    def distance_m(self) -> float: ...
+    @property
+    def brake_energy_j(self) -> float: ...
+    @property
+    def safety_interventions(self) -> int: ...
+    @property
+    def gear(self) -> int: ...

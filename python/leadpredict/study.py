@@ -2,12 +2,16 @@
 
 The plan file is the grid of `leadpredict.grid` (scenario files x axes of scenario keys x
 values, seeds; `leadpredict sweep` builds the same grid, so the cells are the same runs). Each
-cell is one Ray task that runs the Rust core in the worker process (`leadpredict.run_cell`).
+cell is one Ray task: `compare` and `simulate` cells run the Rust core in the worker process
+(`leadpredict.run_cell`); `sumo` cells run `leadpredict-sumo run` on the cell's scenario file as
+a child process of the worker (`run_sumo_cell`; why a child: see there).
 Rows are appended to the output file as the tasks finish (CSV: one line per cell, flushed and
 synced; Parquet: a dataset directory with one file per cell), so a killed study loses nothing
 that finished, and a rerun skips the cells already in the file. A task whose worker died
 (killed, out of memory, node lost) is submitted again, up to `--retries` times, and reported;
 a cell whose run fails (bad scenario values) is reported with the CLI's message and not retried.
+Every row ends with the task's own times, `task_wall_s` and `task_cpu_s` (the run's CPU time,
+a SUMO cell's child process included).
 """
 
 from __future__ import annotations
@@ -15,18 +19,106 @@ from __future__ import annotations
 import argparse
 import csv
 import hashlib
+import json
 import os
+import resource
+import shutil
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 import leadpredict
 
+# The binary of `sumo` cells: this variable, else `leadpredict-sumo` on PATH, else the cargo
+# release build ($CARGO_TARGET_DIR, else ./target).
+SUMO_BINARY_ENV = "LEADPREDICT_SUMO_BIN"
 
-def _run_cell(plan: str, index: int) -> dict:
-    # One task per CPU Ray gave it: the core's own threads (rayon) stay at one.
+
+def sumo_binary() -> str:
+    """Path of the `leadpredict-sumo` binary that `sumo` cells run."""
+    if os.environ.get(SUMO_BINARY_ENV):
+        return os.environ[SUMO_BINARY_ENV]
+    on_path = shutil.which("leadpredict-sumo")
+    if on_path:
+        return on_path
+    target = Path(os.environ.get("CARGO_TARGET_DIR", "target"))
+    built = target / "release" / "leadpredict-sumo"
+    if built.is_file():
+        return str(built.resolve())
+    raise leadpredict.LeadpredictError(
+        f"run = \"sumo\": no leadpredict-sumo binary ({SUMO_BINARY_ENV} unset, none on PATH, "
+        f"none at {built}): build it with `cargo build --release -p leadpredict-sumo`")
+
+
+def _children_cpu_s() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def run_sumo_cell(plan: str | Path, index: int, binary: str | None = None) -> dict:
+    """Runs cell `index` of a `run = "sumo"` plan: `leadpredict-sumo run` (`binary`, default
+    `sumo_binary()`) on the cell's scenario file (the base file with the cell's keys, written to
+    a temporary directory), with `--seed` when the cell sets `seed`. Returns `cell`, `scenario`,
+    `seed`, what summary.json says of the run (`sim_time_s`, `controlled_trucks`, `collisions`),
+    the MPC followers' summed fuel (`followers_fuel_g`, our fuel map) and cut-ins
+    (`followers_cut_ins`) as `leadpredict-sumo paired` reads them, and the fuel of every
+    controller kind (`fuel_g.cc`, ...). A failed run raises LeadpredictError with the plugin's message.
+
+    A child process, not the worker itself: the extension would have to link the plugin's
+    libsumocpp, and a worker that has imported SUMO's own `libsumo` Python module (which carries
+    its own, statically linked copy of SUMO) would then hold two SUMOs; and a SUMO abort ends the
+    child only, so the cell is reported with its message instead of being retried as a lost
+    worker (as `leadpredict-sumo paired` runs its seeds). The child's start costs a fraction of
+    a second against the seconds to minutes of a SUMO run.
+    """
+    cell = leadpredict.sumo_cell(plan, index)
+    with tempfile.TemporaryDirectory(prefix="lp-sumo-cell-") as tmp:
+        scenario = Path(tmp) / "scenario.toml"
+        scenario.write_text(cell["toml"])
+        out = Path(tmp) / "out"
+        cmd = [binary or sumo_binary(), "run", str(scenario), "--out", str(out)]
+        if cell["seed"] is not None:
+            cmd += ["--seed", str(cell["seed"])]
+        r = subprocess.run(cmd, capture_output=True, text=True)
+        if r.returncode != 0:
+            lines = [ln for ln in r.stderr.splitlines() if ln.strip()] or [f"exit status {r.returncode}"]
+            message = lines[-1].removeprefix("error: ")
+            # Name the plan's file and the cell, not the temporary copy.
+            message = message.replace(str(scenario), f"{cell['scenario']} (cell `{cell['cell']}`)")
+            raise leadpredict.LeadpredictError(message)
+        summary = json.loads((out / "summary.json").read_text())
+    trucks = summary["trucks"]
+    followers = [t for t in trucks if t["controller"] == "mpc"]
+    fuel_by_controller: dict[str, float] = {}
+    for t in trucks:
+        fuel_by_controller[t["controller"]] = fuel_by_controller.get(t["controller"], 0.0) + t["fuel_model_g"]
+    return {
+        "cell": cell["cell"],
+        "scenario": cell["scenario"],
+        "seed": cell["seed"],
+        "sim_time_s": summary["sim_time_s"],
+        "controlled_trucks": summary["controlled_trucks"],
+        "collisions": len(summary["collisions"]),
+        "followers_fuel_g": sum(t["fuel_model_g"] for t in followers),
+        "followers_cut_ins": sum(len(t.get("cut_ins") or []) for t in followers),
+        "fuel_g": dict(sorted(fuel_by_controller.items())),
+    }
+
+
+def _run_cell(plan: str, index: int, kind: str, sumo_bin: str | None) -> dict:
+    # One task per CPU Ray gave it: the core's own threads (rayon) stay at one, in a SUMO
+    # cell's child too.
     os.environ.setdefault("RAYON_NUM_THREADS", "1")
-    return leadpredict.run_cell(plan, index)
+    wall, cpu, children = time.monotonic(), time.process_time(), _children_cpu_s()
+    if kind == "sumo":
+        row = run_sumo_cell(plan, index, sumo_bin)
+    else:
+        row = leadpredict.run_cell(plan, index)
+    row["task_wall_s"] = time.monotonic() - wall
+    row["task_cpu_s"] = time.process_time() - cpu + _children_cpu_s() - children
+    return row
 
 
 class CsvSink:
@@ -125,11 +217,14 @@ def run(plan: Path, address: str = "local", out: Path | None = None, retries: in
     done = sink.done()
     todo = [i for i, c in enumerate(cells) if c["id"] not in done]
 
+    # Found here, before a cluster starts: the same path on every node, as the .venv's.
+    sumo_bin = sumo_binary() if grid["run"] == "sumo" and todo else None
+
     ray = connect(address, num_cpus)
     from ray.exceptions import RayTaskError
 
     task = ray.remote(num_cpus=1, max_retries=0)(_run_cell)
-    pending = {task.remote(str(plan), i): i for i in todo}
+    pending = {task.remote(str(plan), i, grid["run"], sumo_bin): i for i in todo}
     attempts = {i: 1 for i in todo}
     retried, failed = [], []
     bar = None
@@ -161,7 +256,7 @@ def run(plan: Path, address: str = "local", out: Path | None = None, retries: in
                     retried.append(cell)
                     print(f"study: cell `{cell}`: worker lost ({type(e).__name__}), "
                           f"retrying (attempt {attempts[i]})", file=sys.stderr)
-                    pending[task.remote(str(plan), i)] = i
+                    pending[task.remote(str(plan), i, grid["run"], sumo_bin)] = i
                 continue
             sink.write(row)
             if bar:

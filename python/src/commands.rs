@@ -205,8 +205,8 @@ fn run_cell<'py>(py: Python<'py>, plan: PathBuf, index: usize) -> PyResult<Bound
 
 /// Cell `index` of a `run = "sumo"` plan as the `leadpredict-sumo` scenario file it runs:
 /// `cell`, `scenario` (the base file), `toml` (its text with the cell's keys set and `sumocfg`
-/// made absolute, so the file may be written anywhere) and `seed` (the cell's top-level
-/// `seed`, or None: the file's and the .sumocfg's).
+/// made absolute, so the file may be written anywhere) and `seed` (the top-level `seed` the
+/// cell sets, for `leadpredict-sumo run --seed`; None: the file's and the .sumocfg's seeds).
 #[pyfunction]
 fn sumo_cell<'py>(py: Python<'py>, plan: PathBuf, index: usize) -> PyResult<Bound<'py, PyAny>> {
     let (id, scenario, text, seed) = (|| {
@@ -237,9 +237,10 @@ fn sumo_cell<'py>(py: Python<'py>, plan: PathBuf, index: usize) -> PyResult<Boun
             "sumocfg".into(),
             toml::Value::String(sumocfg.display().to_string()),
         );
-        let seed = match table.get("seed") {
+        // Only a seed the cell sets: the file's own stays the sensor seed, beside the .sumocfg's.
+        let seed = match cell.overrides.iter().rev().find(|(k, _)| k == "seed") {
             None => None,
-            Some(v) => Some(
+            Some((_, v)) => Some(
                 v.as_integer()
                     .and_then(|s| u64::try_from(s).ok())
                     .ok_or_else(|| at(&format!("seed = {v}: expected a whole number >= 0")))?,

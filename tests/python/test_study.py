@@ -6,6 +6,7 @@ rerun must skip every cell. Fails if a killed task is lost or written twice, or 
 runs anything again."""
 
 import csv
+import json
 import os
 import shutil
 import signal
@@ -153,3 +154,61 @@ def test_sinks_keep_every_finished_row_for_a_rerun(tmp_path, name):
              else pandas.read_csv(tmp_path / name))
     assert sorted(table["cell"]) == ["c0", "c1", "c2"]
     assert sorted(table["nested.a"]) == [0, 1, 2]
+
+
+@pytest.fixture(scope="module")
+def sumo_binary():
+    subprocess.run(["cargo", "build", "--release", "-p", "leadpredict-sumo"], cwd=ROOT, check=True)
+    from conftest import target_dir
+
+    return target_dir() / "release" / "leadpredict-sumo"
+
+
+def test_sumo_cells_run_the_plugin_with_each_cells_seed(cluster, sumo_binary, tmp_path):
+    """A `run = "sumo"` plan of 2 cells (seeds 1 and 2, the first 30 s of hilly20: the first
+    platoon's leader and two MPC followers) on the 2-worker cluster. Each row must be what
+    `leadpredict-sumo run --seed N --end 30` gives by itself, to the bit: fails if the study
+    drops the cell's seed (SUMO's traffic seed) or its keys (`end_s`), or reads another run."""
+    plan = tmp_path / "sumo_plan.toml"
+    plan.write_text(f"""run = "sumo"
+scenarios = ["{ROOT}/scenarios/sumo/hilly20_mpc_predictor.toml"]
+seeds = [1, 2]
+out = "sumo.csv"
+[set]
+end_s = 30.0
+""")
+    env = {**RAY_ENV, "LEADPREDICT_SUMO_BIN": str(sumo_binary)}
+    r = subprocess.run([sys.executable, "-m", "leadpredict.study", str(plan), "--address",
+                        cluster, "--no-progress"], cwd=tmp_path, capture_output=True, text=True,
+                       timeout=600, env=env)
+    assert r.returncode == 0, r.stdout + r.stderr
+    with open(tmp_path / "sumo.csv", newline="") as f:
+        rows = {int(row["seed"]): row for row in csv.DictReader(f)}
+    assert sorted(rows) == [1, 2]
+    for seed, row in rows.items():
+        out = tmp_path / f"direct_{seed}"
+        subprocess.run([str(sumo_binary), "run", str(ROOT / "scenarios/sumo/hilly20_mpc_predictor.toml"),
+                        "--seed", str(seed), "--end", "30", "--out", str(out)], check=True,
+                       capture_output=True)
+        summary = json.loads((out / "summary.json").read_text())
+        followers = [t for t in summary["trucks"] if t["controller"] == "mpc"]
+        assert len(followers) == 2, summary["trucks"]
+        assert float(row["followers_fuel_g"]) == sum(t["fuel_model_g"] for t in followers), seed
+        assert float(row["sim_time_s"]) == summary["sim_time_s"] == pytest.approx(30.0, abs=0.1)
+        assert int(row["collisions"]) == 0
+        assert float(row["task_cpu_s"]) > 0
+
+
+def test_a_bad_sumo_cell_names_the_plan_file_and_cell(sumo_binary, tmp_path):
+    """A key the plugin refuses: the error is the plugin's, naming the base file and the cell
+    (not the temporary copy the cell ran from)."""
+    from leadpredict.study import run_sumo_cell
+
+    plan = tmp_path / "bad.toml"
+    plan.write_text(f"""run = "sumo"
+scenarios = ["{ROOT}/scenarios/sumo/hilly20_mpc_predictor.toml"]
+[set]
+radar_range_m = -5.0
+""")
+    with pytest.raises(lp.LeadpredictError, match=r"hilly20_mpc_predictor.toml \(cell .*radar_range_m"):
+        run_sumo_cell(plan, 0, str(sumo_binary))
