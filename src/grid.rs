@@ -263,7 +263,10 @@ values = [6, 12, 24]
         let g = grid("run = \"sumo\"\nscenarios = [\"s.toml\"]\nseeds = [4, 5]\n");
         let cells = g.cells();
         assert_eq!(cells[1].id, "s seed=5");
-        assert_eq!(cells[1].overrides, [("seed".to_string(), toml::Value::Integer(5))]);
+        assert_eq!(
+            cells[1].overrides,
+            [("seed".to_string(), toml::Value::Integer(5))]
+        );
     }
 
     #[test]

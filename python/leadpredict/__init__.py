@@ -21,6 +21,7 @@ from ._core import (
     run_cell,
     simulate,
     sumo_cell,
+    sweep_plan,
     truck_preset,
     truck_presets,
 )
@@ -42,6 +43,7 @@ __all__ = [
     "simulate",
     "sumo_cell",
     "sweep",
+    "sweep_plan",
     "truck_preset",
     "truck_presets",
 ]

@@ -16,6 +16,7 @@ from ._core import (
     run_cell as run_cell,
     simulate as simulate,
     sumo_cell as sumo_cell,
+    sweep_plan as sweep_plan,
     truck_preset as truck_preset,
     truck_presets as truck_presets,
 )

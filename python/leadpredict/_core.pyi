@@ -138,6 +138,18 @@ def sweep(
     lacc: Path = "scenarios/long_haul_lacc.toml",
 ) -> list[dict[str, Any]]: ...
 
+def sweep_plan(
+    gaps: Sequence[float] = ...,
+    masses_t: Sequence[float] = ...,
+    drafting: Sequence[bool] = ...,
+    distance_km: Optional[float] = None,
+    seeds: int = 1,
+    cc: Path = "scenarios/long_haul_cc.toml",
+    lacc: Path = "scenarios/long_haul_lacc.toml",
+) -> str:
+    """The grid `leadpredict sweep` runs for these arguments, as plan-file text for
+    `python -m leadpredict.study` (scenario paths absolute)."""
+
 class PlanCells(TypedDict):
     run: Literal["compare", "simulate", "sumo"]
     out: Optional[str]

@@ -100,6 +100,30 @@ fn evaluate<'py>(
     to_py(py, &report)
 }
 
+/// The sweep's arguments as the CLI parses them (one place for `sweep` and `sweep_plan`).
+#[allow(clippy::too_many_arguments)]
+fn sweep_args(
+    gaps: Vec<f64>,
+    masses_t: Vec<f64>,
+    drafting: Vec<bool>,
+    distance_km: Option<f64>,
+    out: Option<PathBuf>,
+    seeds: u64,
+    cc: PathBuf,
+    lacc: PathBuf,
+) -> sweep_cmd::SweepArgs {
+    sweep_cmd::SweepArgs {
+        seeds,
+        cc,
+        lacc,
+        gaps,
+        masses_t,
+        drafting,
+        distance_km,
+        out: out.unwrap_or_default(),
+    }
+}
+
 /// `leadpredict sweep`: the rows of `sweep.csv` as dicts (means over the seeds); with `out` also
 /// the files. Without `out`, one row per run (cell and seed).
 #[pyfunction]
@@ -119,20 +143,12 @@ fn sweep<'py>(
     cc: PathBuf,
     lacc: PathBuf,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let args = sweep_cmd::SweepArgs {
-        seeds,
-        cc,
-        lacc,
-        gaps,
-        masses_t,
-        drafting,
-        distance_km,
-        out: out.clone().unwrap_or_default(),
-    };
+    let write = out.is_some();
+    let args = sweep_args(gaps, masses_t, drafting, distance_km, out, seeds, cc, lacc);
     let rows = py
-        .detach(|| match out {
-            Some(_) => sweep_cmd::run(&args),
-            None => sweep_cmd::grid(&args)?
+        .detach(|| match write {
+            true => sweep_cmd::run(&args),
+            false => sweep_cmd::grid(&args)?
                 .cells()
                 .par_iter()
                 .map(sweep_cmd::run_cell)
@@ -140,6 +156,35 @@ fn sweep<'py>(
         })
         .map_err(py_err)?;
     to_py(py, &rows)
+}
+
+/// The grid `leadpredict sweep` runs for these arguments, as the text of a plan file for
+/// `python -m leadpredict.study` (scenario paths absolute, so it may be written anywhere): the
+/// same cells, from the same function.
+#[pyfunction]
+#[pyo3(signature = (gaps = vec![6.0, 9.0, 12.0, 18.0, 24.0, 36.0, 48.0], masses_t = vec![40.0],
+                    drafting = vec![true, false], distance_km = None, seeds = 1,
+                    cc = PathBuf::from("scenarios/long_haul_cc.toml"),
+                    lacc = PathBuf::from("scenarios/long_haul_lacc.toml")))]
+#[allow(clippy::too_many_arguments)]
+fn sweep_plan(
+    gaps: Vec<f64>,
+    masses_t: Vec<f64>,
+    drafting: Vec<bool>,
+    distance_km: Option<f64>,
+    seeds: u64,
+    cc: PathBuf,
+    lacc: PathBuf,
+) -> PyResult<String> {
+    let args = sweep_args(gaps, masses_t, drafting, distance_km, None, seeds, cc, lacc);
+    (|| {
+        let mut grid = sweep_cmd::grid(&args)?;
+        for s in &mut grid.scenarios {
+            *s = std::path::absolute(&*s)?;
+        }
+        anyhow::Ok(toml::to_string(&grid)?)
+    })()
+    .map_err(py_err)
 }
 
 /// The grid of a plan file: its run kind, output path and cells (`id`, `scenario`,
@@ -226,7 +271,8 @@ fn sumo_cell<'py>(py: Python<'py>, plan: PathBuf, index: usize) -> PyResult<Boun
             )
         })?;
         let mut table = cell.table()?;
-        let at = |msg: &str| anyhow::anyhow!("{}: cell `{}`: {msg}", cell.scenario.display(), cell.id);
+        let at =
+            |msg: &str| anyhow::anyhow!("{}: cell `{}`: {msg}", cell.scenario.display(), cell.id);
         let sumocfg = table
             .get("sumocfg")
             .and_then(|v| v.as_str())
@@ -267,6 +313,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(compare, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(sweep, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep_plan, m)?)?;
     m.add_function(wrap_pyfunction!(plan_cells, m)?)?;
     m.add_function(wrap_pyfunction!(run_cell, m)?)?;
     m.add_function(wrap_pyfunction!(sumo_cell, m)?)?;

@@ -139,7 +139,12 @@ impl SumoScenario {
     ) -> PyResult<SumoRoute> {
         let lanes: Vec<(f64, Vec<[f64; 3]>)> = lanes
             .into_iter()
-            .map(|(length, shape)| (length, shape.into_iter().map(|(x, y, z)| [x, y, z]).collect()))
+            .map(|(length, shape)| {
+                (
+                    length,
+                    shape.into_iter().map(|(x, y, z)| [x, y, z]).collect(),
+                )
+            })
             .collect();
         let geometry = RouteGeometry::from_lanes(name, &edges, &lanes, offsets).map_err(py_err)?;
         Ok(SumoRoute {
@@ -237,13 +242,7 @@ impl FollowerController for Brain {
         }
     }
 
-    fn command(
-        &mut self,
-        input: &FollowerInput,
-        truck: &Truck,
-        road: &Road,
-        dt: f64,
-    ) -> Command {
+    fn command(&mut self, input: &FollowerInput, truck: &Truck, road: &Road, dt: f64) -> Command {
         match self {
             Brain::Follower(f) => f.command(input, truck, road, dt),
             Brain::Mpc(m) => m.command(input, truck, road, dt),
@@ -350,9 +349,9 @@ impl SumoTruck {
             return Err(py_err(anyhow::anyhow!("dt_s must be positive, got {dt_s}")));
         }
         self.truck.v = speed_mps;
-        self.truck.s = self
-            .geometry
-            .position(route_index.max(0) as usize, road_id, lane_position_m);
+        self.truck.s =
+            self.geometry
+                .position(route_index.max(0) as usize, road_id, lane_position_m);
         let truth = leader
             .as_ref()
             .map(|(_, gap_m, v_leader, _)| (*gap_m, v_leader - speed_mps));
@@ -376,7 +375,8 @@ impl SumoTruck {
         let radar = self.sensors.radar(t, dt_s, truth);
         let gps = self.sensors.gps(self.truck.s, self.truck.v);
         let period = self.control_period_s;
-        let (brain, truck, road, cmd) = (&mut self.brain, &mut self.truck, &self.road, &mut self.cmd);
+        let (brain, truck, road, cmd) =
+            (&mut self.brain, &mut self.truck, &self.road, &mut self.cmd);
         let next = &mut self.next_control_t;
         py.detach(|| {
             if t + CONTROL_TIME_SLACK_S >= *next {

@@ -212,3 +212,17 @@ radar_range_m = -5.0
 """)
     with pytest.raises(lp.LeadpredictError, match=r"hilly20_mpc_predictor.toml \(cell .*radar_range_m"):
         run_sumo_cell(plan, 0, str(sumo_binary))
+
+
+def test_sweep_plan_is_the_default_sweeps_grid(tmp_path):
+    """`leadpredict.sweep_plan()` (the benchmark's plan) has the cells of
+    scenarios/studies/sweep.toml, which tests/sweep.rs checks against `leadpredict sweep`:
+    fails if the plan text loses a key, an axis value or the scenario order."""
+    plan = tmp_path / "sweep_plan.toml"
+    plan.write_text(lp.sweep_plan(cc=ROOT / "scenarios/long_haul_cc.toml",
+                                  lacc=ROOT / "scenarios/long_haul_lacc.toml"))
+    ours = lp.plan_cells(plan)["cells"]
+    theirs = lp.plan_cells(ROOT / "scenarios/studies/sweep.toml")["cells"]
+    assert [(c["id"], c["overrides"]) for c in ours] == [(c["id"], c["overrides"]) for c in theirs]
+    assert [Path(c["scenario"]).resolve() for c in ours] == [
+        Path(c["scenario"]).resolve() for c in theirs]
