@@ -12,9 +12,6 @@ from ._core import (
     MpcFollower,
     Predictor,
     Road,
-    SumoRoute,
-    SumoScenario,
-    SumoTruck,
     compare,
     evaluate,
     plan_cells,
@@ -26,6 +23,11 @@ from ._core import (
     truck_presets,
 )
 from ._core import sweep as _sweep
+
+try:
+    from ._core import SumoRoute, SumoScenario, SumoTruck
+except ImportError:  # built without the `sumo` feature (python/Cargo.toml)
+    pass
 
 __all__ = [
     "LeadpredictError",

@@ -9,6 +9,7 @@ mod convert;
 mod follower;
 mod predictor;
 mod road;
+#[cfg(feature = "sumo")]
 mod sumo;
 
 use pyo3::prelude::*;
@@ -32,6 +33,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     predictor::register(m)?;
     follower::register(m)?;
     commands::register(m)?;
+    #[cfg(feature = "sumo")]
     sumo::register(m)?;
     Ok(())
 }

@@ -31,6 +31,9 @@ use pyo3::prelude::*;
 
 use crate::py_err;
 
+/// One edge's rightmost lane as a TraCI client gives it: length [m] and 3D shape points.
+type LaneData = (f64, Vec<(f64, f64, f64)>);
+
 /// Slack on "the next control time is due" [s], as the plugin's.
 const CONTROL_TIME_SLACK_S: f64 = 1e-9;
 
@@ -134,7 +137,7 @@ impl SumoScenario {
         &self,
         name: &str,
         edges: Vec<String>,
-        lanes: Vec<(f64, Vec<(f64, f64, f64)>)>,
+        lanes: Vec<LaneData>,
         offsets: Vec<f64>,
     ) -> PyResult<SumoRoute> {
         let lanes: Vec<(f64, Vec<[f64; 3]>)> = lanes
