@@ -14,19 +14,13 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 
-use leadpredict::control::{self, ControllerKind, SetSpeeds};
-use leadpredict::follow::time_gap_acc::DEFAULT_STANDSTILL_GAP_M;
-use leadpredict::follow::{
-    CruiseWithAcc, FollowerController, FollowerInput, RetargetingMpc, SafetyLayer, TimeGapAcc,
-};
-use leadpredict::mpc::MpcConfig;
+use leadpredict::follow::{FollowerController, FollowerInput, SafetyLayer};
 use leadpredict::road::Road;
 use leadpredict::sensor::Sensors;
-use leadpredict::units;
 use leadpredict::vehicle::{Command, Drafting, Truck};
 use leadpredict_sumo::config::{Config, TypeControl};
-use leadpredict_sumo::runner::{default_follower, seed_for};
-use leadpredict_sumo::RouteGeometry;
+use leadpredict_sumo::runner::{seed_for, Runner};
+use leadpredict_sumo::{Brain, RouteGeometry};
 use pyo3::prelude::*;
 
 use crate::py_err;
@@ -181,7 +175,10 @@ impl SumoScenario {
         let road = geometry.road();
         let params = cfg.truck_params(vtype, &self.route_masses);
         let s = geometry.position(route_index.max(0) as usize, road_id, lane_position_m);
-        let brain = brain(cfg, vtype, control, &road, &params).map_err(py_err)?;
+        // The plugin's own choice of controller (a runner of this file, not run).
+        let brain = Runner::new(cfg.clone())
+            .brain(vtype, control, &road, &params)
+            .map_err(py_err)?;
         let drafting = cfg.drafting.then(Drafting::default);
         Ok(SumoTruck {
             controller: control.name(),
@@ -229,80 +226,6 @@ impl SumoRoute {
             inner: self.geometry.road(),
         }
     }
-}
-
-/// The controller of one truck, as the plugin builds it (`Runner::brain`).
-enum Brain {
-    Follower(Box<dyn FollowerController>),
-    Mpc(Box<RetargetingMpc>),
-}
-
-impl FollowerController for Brain {
-    fn name(&self) -> &'static str {
-        match self {
-            Brain::Follower(f) => f.name(),
-            Brain::Mpc(m) => m.name(),
-        }
-    }
-
-    fn command(&mut self, input: &FollowerInput, truck: &Truck, road: &Road, dt: f64) -> Command {
-        match self {
-            Brain::Follower(f) => f.command(input, truck, road, dt),
-            Brain::Mpc(m) => m.command(input, truck, road, dt),
-        }
-    }
-}
-
-fn brain(
-    cfg: &Config,
-    vtype: &str,
-    control: &TypeControl,
-    road: &Arc<Road>,
-    params: &leadpredict::vehicle::TruckParams,
-) -> anyhow::Result<Brain> {
-    Ok(match *control {
-        TypeControl::Cc { acc_time_gap_s, .. } | TypeControl::Lacc { acc_time_gap_s, .. } => {
-            let speeds = control.set_speeds().expect("targets have set speeds");
-            let kind = if matches!(control, TypeControl::Cc { .. }) {
-                ControllerKind::Cc
-            } else {
-                ControllerKind::Lacc
-            };
-            Brain::Follower(Box::new(CruiseWithAcc {
-                cruise: control::make(kind, speeds),
-                acc: TimeGapAcc::new(
-                    acc_time_gap_s,
-                    DEFAULT_STANDSTILL_GAP_M,
-                    speeds.v_cc,
-                    speeds.v_dhsc,
-                ),
-            }))
-        }
-        TypeControl::Mpc {
-            ref predictor,
-            free_speed_kmh,
-            max_speed_kmh,
-            ref mpc,
-        } => Brain::Mpc(Box::new(
-            RetargetingMpc::new(
-                predictor,
-                MpcConfig {
-                    drafting: cfg.drafting.then(Drafting::default),
-                    ..(**mpc).clone()
-                },
-                SetSpeeds {
-                    v_cc: units::kmh(free_speed_kmh),
-                    v_dhsc: units::kmh(max_speed_kmh),
-                },
-                Arc::clone(road),
-                params.clone(),
-            )
-            .map_err(|e| anyhow::anyhow!("[types.{vtype}]: {e}"))?,
-        )),
-        TypeControl::Acc { .. } => Brain::Follower(
-            default_follower(vtype, control, road, params).map_err(anyhow::Error::msg)?,
-        ),
-    })
 }
 
 /// A truck of a controlled vType: our truck model driven by the scenario's controller. Each

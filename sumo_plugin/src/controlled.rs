@@ -26,7 +26,7 @@ const OVERRIDE_TOL_MPS: f64 = 0.05;
 const CONTROL_TIME_SLACK_S: f64 = 1e-9;
 
 /// The controller of one truck.
-pub(crate) enum Brain {
+pub enum Brain {
     /// A target truck's CC / LACC with its ACC, an `acc` follower, or a factory's follower.
     Follower(Box<dyn FollowerController>),
     /// The predictor + MPC follower, retargeted by [`Controlled::read`].

@@ -25,5 +25,6 @@ pub mod summary;
 pub mod sumo;
 pub mod sumo_files;
 
+pub use controlled::Brain;
 pub use route::RouteGeometry;
 pub use sumo::{Leader, Sumo, SumoError};

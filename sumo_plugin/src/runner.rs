@@ -140,7 +140,8 @@ impl Runner {
         self
     }
 
-    fn brain(
+    /// The controller of a truck of `vtype` (also the Python package's, for TraCI scripts).
+    pub fn brain(
         &self,
         vtype: &str,
         control: &TypeControl,
