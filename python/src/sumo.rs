@@ -69,23 +69,7 @@ impl SumoScenario {
     /// SUMO's command line without the binary: the plugin's (`-c SUMOCFG --no-step-log true`,
     /// the file's `sumo_args`, the seed given to `from_toml`).
     fn sumo_args(&self) -> PyResult<Vec<String>> {
-        let sumocfg = self.config.sumocfg_path();
-        if !sumocfg.is_file() {
-            return Err(py_err(anyhow::anyhow!(
-                "{}: sumocfg = {:?} does not exist ({})",
-                self.config.source.display(),
-                self.config.sumocfg,
-                sumocfg.display()
-            )));
-        }
-        let mut args = vec![
-            "-c".to_string(),
-            sumocfg.to_string_lossy().into_owned(),
-            "--no-step-log".into(),
-            "true".into(),
-        ];
-        args.extend(self.config.sumo_args.iter().cloned());
-        Ok(args)
+        Runner::new(self.config.clone()).sumo_args().map_err(py_err)
     }
 
     /// The simulated time the run stops at [s]: `end_s`, else the .sumocfg's end, else None.

@@ -220,7 +220,7 @@ impl Runner {
     }
 
     /// SUMO's command line for this scenario.
-    fn sumo_args(&self) -> Result<Vec<String>, RunError> {
+    pub fn sumo_args(&self) -> Result<Vec<String>, RunError> {
         let cfg = &self.config;
         let sumocfg = cfg.sumocfg_path();
         if !sumocfg.is_file() {
