@@ -2,7 +2,8 @@
 
 The Rust core in-process: `Road`, truck presets, every `Predictor` by name, the `MpcFollower`,
 and the commands `simulate`, `compare`, `evaluate`, `sweep` returning what the CLI's JSON/CSV
-files hold. Errors raise `LeadpredictError` (a `ValueError`) with the CLI's message.
+files hold; `SumoScenario` and its `SumoTruck`s drive SUMO's trucks from a TraCI script as
+`leadpredict-sumo` does. Errors raise `LeadpredictError` (a `ValueError`) with the CLI's message.
 `python -m leadpredict.study plan.toml` runs a grid of them on Ray.
 """
 
@@ -16,23 +17,35 @@ from ._core import (
     plan_cells,
     run_cell,
     simulate,
+    sumo_cell,
+    sweep_plan,
     truck_preset,
     truck_presets,
 )
 from ._core import sweep as _sweep
+
+try:
+    from ._core import SumoRoute, SumoScenario, SumoTruck
+except ImportError:  # built without the `sumo` feature (python/Cargo.toml)
+    pass
 
 __all__ = [
     "LeadpredictError",
     "MpcFollower",
     "Predictor",
     "Road",
+    "SumoRoute",
+    "SumoScenario",
+    "SumoTruck",
     "compare",
     "evaluate",
     "frame",
     "plan_cells",
     "run_cell",
     "simulate",
+    "sumo_cell",
     "sweep",
+    "sweep_plan",
     "truck_preset",
     "truck_presets",
 ]

@@ -100,6 +100,30 @@ fn evaluate<'py>(
     to_py(py, &report)
 }
 
+/// The sweep's arguments as the CLI parses them (one place for `sweep` and `sweep_plan`).
+#[allow(clippy::too_many_arguments)]
+fn sweep_args(
+    gaps: Vec<f64>,
+    masses_t: Vec<f64>,
+    drafting: Vec<bool>,
+    distance_km: Option<f64>,
+    out: Option<PathBuf>,
+    seeds: u64,
+    cc: PathBuf,
+    lacc: PathBuf,
+) -> sweep_cmd::SweepArgs {
+    sweep_cmd::SweepArgs {
+        seeds,
+        cc,
+        lacc,
+        gaps,
+        masses_t,
+        drafting,
+        distance_km,
+        out: out.unwrap_or_default(),
+    }
+}
+
 /// `leadpredict sweep`: the rows of `sweep.csv` as dicts (means over the seeds); with `out` also
 /// the files. Without `out`, one row per run (cell and seed).
 #[pyfunction]
@@ -119,20 +143,12 @@ fn sweep<'py>(
     cc: PathBuf,
     lacc: PathBuf,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let args = sweep_cmd::SweepArgs {
-        seeds,
-        cc,
-        lacc,
-        gaps,
-        masses_t,
-        drafting,
-        distance_km,
-        out: out.clone().unwrap_or_default(),
-    };
+    let write = out.is_some();
+    let args = sweep_args(gaps, masses_t, drafting, distance_km, out, seeds, cc, lacc);
     let rows = py
-        .detach(|| match out {
-            Some(_) => sweep_cmd::run(&args),
-            None => sweep_cmd::grid(&args)?
+        .detach(|| match write {
+            true => sweep_cmd::run(&args),
+            false => sweep_cmd::grid(&args)?
                 .cells()
                 .par_iter()
                 .map(sweep_cmd::run_cell)
@@ -140,6 +156,35 @@ fn sweep<'py>(
         })
         .map_err(py_err)?;
     to_py(py, &rows)
+}
+
+/// The grid `leadpredict sweep` runs for these arguments, as the text of a plan file for
+/// `python -m leadpredict.study` (scenario paths absolute, so it may be written anywhere): the
+/// same cells, from the same function.
+#[pyfunction]
+#[pyo3(signature = (gaps = vec![6.0, 9.0, 12.0, 18.0, 24.0, 36.0, 48.0], masses_t = vec![40.0],
+                    drafting = vec![true, false], distance_km = None, seeds = 1,
+                    cc = PathBuf::from("scenarios/long_haul_cc.toml"),
+                    lacc = PathBuf::from("scenarios/long_haul_lacc.toml")))]
+#[allow(clippy::too_many_arguments)]
+fn sweep_plan(
+    gaps: Vec<f64>,
+    masses_t: Vec<f64>,
+    drafting: Vec<bool>,
+    distance_km: Option<f64>,
+    seeds: u64,
+    cc: PathBuf,
+    lacc: PathBuf,
+) -> PyResult<String> {
+    let args = sweep_args(gaps, masses_t, drafting, distance_km, None, seeds, cc, lacc);
+    (|| {
+        let mut grid = sweep_cmd::grid(&args)?;
+        for s in &mut grid.scenarios {
+            *s = std::path::absolute(&*s)?;
+        }
+        anyhow::Ok(toml::to_string(&grid)?)
+    })()
+    .map_err(py_err)
 }
 
 /// The grid of a plan file: its run kind, output path and cells (`id`, `scenario`,
@@ -164,6 +209,11 @@ fn cell_result(grid: &Grid, cell: &Cell) -> anyhow::Result<String> {
             let (summary, _, _) = simulate_cmd::summarize(&sc, indicatif::ProgressBar::hidden())?;
             serde_json::to_string(&summary)?
         }
+        RunKind::Sumo => anyhow::bail!(
+            "cell `{}`: run = \"sumo\" cells run in a leadpredict-sumo process \
+             (leadpredict.study.run_sumo_cell), not in this one",
+            cell.id
+        ),
     })
 }
 
@@ -198,12 +248,74 @@ fn run_cell<'py>(py: Python<'py>, plan: PathBuf, index: usize) -> PyResult<Bound
     Ok(row.into_any())
 }
 
+/// Cell `index` of a `run = "sumo"` plan as the `leadpredict-sumo` scenario file it runs:
+/// `cell`, `scenario` (the base file), `toml` (its text with the cell's keys set and `sumocfg`
+/// made absolute, so the file may be written anywhere) and `seed` (the top-level `seed` the
+/// cell sets, for `leadpredict-sumo run --seed`; None: the file's and the .sumocfg's seeds).
+#[pyfunction]
+fn sumo_cell<'py>(py: Python<'py>, plan: PathBuf, index: usize) -> PyResult<Bound<'py, PyAny>> {
+    let (id, scenario, text, seed) = (|| {
+        let grid = Grid::load(&plan)?;
+        anyhow::ensure!(
+            grid.run == RunKind::Sumo,
+            "{}: run = {:?}, not \"sumo\"",
+            plan.display(),
+            grid.run
+        );
+        let cells = grid.cells();
+        let cell = cells.get(index).ok_or_else(|| {
+            anyhow::anyhow!(
+                "{}: no cell {index}: the plan has {} cells",
+                plan.display(),
+                cells.len()
+            )
+        })?;
+        let mut table = cell.table()?;
+        let at =
+            |msg: &str| anyhow::anyhow!("{}: cell `{}`: {msg}", cell.scenario.display(), cell.id);
+        let sumocfg = table
+            .get("sumocfg")
+            .and_then(|v| v.as_str())
+            .ok_or_else(|| at("no `sumocfg` (not a leadpredict-sumo scenario file)"))?;
+        let base = cell.scenario.parent().unwrap_or(std::path::Path::new("."));
+        let sumocfg = std::path::absolute(base.join(sumocfg))?;
+        table.insert(
+            "sumocfg".into(),
+            toml::Value::String(sumocfg.display().to_string()),
+        );
+        // Only a seed the cell sets: the file's own stays the sensor seed, beside the .sumocfg's.
+        let seed = match cell.overrides.iter().rev().find(|(k, _)| k == "seed") {
+            None => None,
+            Some((_, v)) => Some(
+                v.as_integer()
+                    .and_then(|s| u64::try_from(s).ok())
+                    .ok_or_else(|| at(&format!("seed = {v}: expected a whole number >= 0")))?,
+            ),
+        };
+        anyhow::Ok((
+            cell.id.clone(),
+            cell.scenario.display().to_string(),
+            toml::to_string(&table)?,
+            seed,
+        ))
+    })()
+    .map_err(py_err)?;
+    let d = pyo3::types::PyDict::new(py);
+    d.set_item("cell", id)?;
+    d.set_item("scenario", scenario)?;
+    d.set_item("toml", text)?;
+    d.set_item("seed", seed)?;
+    Ok(d.into_any())
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(compare, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(sweep, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep_plan, m)?)?;
     m.add_function(wrap_pyfunction!(plan_cells, m)?)?;
     m.add_function(wrap_pyfunction!(run_cell, m)?)?;
+    m.add_function(wrap_pyfunction!(sumo_cell, m)?)?;
     Ok(())
 }

@@ -89,7 +89,7 @@ pub fn default_follower(
 }
 
 /// A stable per-vehicle sensor seed (FNV-1a of the id over the scenario's seed).
-fn seed_for(base: u64, id: &str) -> u64 {
+pub fn seed_for(base: u64, id: &str) -> u64 {
     const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
     const FNV_PRIME: u64 = 0x0100_0000_01b3;
     id.bytes().fold(FNV_OFFSET ^ base, |h, b| {
@@ -140,7 +140,8 @@ impl Runner {
         self
     }
 
-    fn brain(
+    /// The controller of a truck of `vtype` (also the Python package's, for TraCI scripts).
+    pub fn brain(
         &self,
         vtype: &str,
         control: &TypeControl,
@@ -219,7 +220,7 @@ impl Runner {
     }
 
     /// SUMO's command line for this scenario.
-    fn sumo_args(&self) -> Result<Vec<String>, RunError> {
+    pub fn sumo_args(&self) -> Result<Vec<String>, RunError> {
         let cfg = &self.config;
         let sumocfg = cfg.sumocfg_path();
         if !sumocfg.is_file() {
