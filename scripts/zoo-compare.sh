@@ -1,34 +1,60 @@
 #!/usr/bin/env bash
-# compare behind the held-out zoo leaders of the long-haul road, one run per predictor:
+# compare behind recorded zoo leaders, one run per predictor:
 #   scripts/zoo-compare.sh [OUT_DIR] [PREDICTORS...]     (default: out/zoo-compare auto ensemble)
+# Environment:
+#   ZOO_SPLIT = holdout (default) | tune    which half of zoo.csv (`split`) to drive behind
+#   ZOO_ROADS = long_haul (default) | all   the long-haul road only, or every zoo road
+#   ZOO_MPC   = TOML lines for an `[mpc]` table, e.g. 'band_fallback = false'
 # Writes the zoo (leadpredict zoo), one scenario per (leader, predictor) built from
-# scenarios/long_haul_lacc.toml with `[leader] log = ...`, and prints constant / predictor / perfect.
+# scenarios/long_haul_lacc.toml with `[leader] log = ...` and the log's road, and prints the
+# whole-trip fuel of constant / predictor / perfect, the savings against constant, the fraction
+# of perfect, the predictor's and constant's prediction RMSE, min gap and collisions.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out="$(realpath -m "${1:-out/zoo-compare}")"
 shift || true
 predictors=("$@")
 [ ${#predictors[@]} -gt 0 ] || predictors=(auto ensemble)
+split="${ZOO_SPLIT:-holdout}"
+roads="${ZOO_ROADS:-long_haul}"
+case "$split" in tune | holdout) ;; *) echo "ZOO_SPLIT must be tune or holdout, got '$split'" >&2; exit 2 ;; esac
+case "$roads" in long_haul | all) ;; *) echo "ZOO_ROADS must be long_haul or all, got '$roads'" >&2; exit 2 ;; esac
 cargo build --release -q
 bin="${CARGO_TARGET_DIR:-target}/release/leadpredict"
+mkdir -p "$out"
 "$bin" zoo --out "$out/zoo" >/dev/null
-road="$PWD/scenarios/roads/vecto301_long_haul_10m.csv"
-# Held-out logs on the long-haul road (zoo.csv: log, road, ..., split).
-mapfile -t logs < <(awk -F, '$2 == "vecto301_long_haul_10m.csv" && $NF == "holdout" {print $1}' "$out/zoo/zoo.csv" | sort -u)
-printf '%-36s %-9s %9s %9s %9s %8s %8s\n' leader predictor constant predictor perfect saving perfect
-for log in "${logs[@]}"; do
+# zoo.csv: log, road, ..., split. The VECTO roads are bundled, the synthetic ones written beside the logs.
+mapfile -t rows < <(awk -F, -v s="$split" -v r="$roads" 'NR > 1 && $NF == s && (r == "all" || $2 == "vecto301_long_haul_10m.csv") {print $1 "," $2}' "$out/zoo/zoo.csv" | sort -u)
+printf '%-40s %-9s %9s %9s %9s %8s %8s %8s %6s %6s %7s %4s\n' leader predictor constant predictor perfect saving perfect fraction rmse rmse_c min_gap coll
+for row in "${rows[@]}"; do
+  log="${row%%,*}"
+  road_file="${row#*,}"
+  road="$PWD/scenarios/roads/$road_file"
+  [ -f "$road" ] || road="$out/zoo/$road_file"
   for p in "${predictors[@]}"; do
     name="${log%.csv}_$p"
-    sed -e "s#^road = .*#road = \"$road\"#" \
-        -e "s#^controller = \"lacc\"#log = \"$out/zoo/$log\"#" \
-        -e "/^v_cc_kmh\|^v_dhsc_kmh/d" \
-        -e "s#^predictor = .*#predictor = \"$p\"#" \
-        -e "s#^name = .*#name = \"$name\"#" scenarios/long_haul_lacc.toml > "$out/$name.toml"
+    {
+      sed -e "s#^road = .*#road = \"$road\"#" \
+          -e "s#^controller = \"lacc\"#log = \"$out/zoo/$log\"#" \
+          -e "/^v_cc_kmh\|^v_dhsc_kmh/d" \
+          -e "s#^predictor = .*#predictor = \"$p\"#" \
+          -e "s#^name = .*#name = \"$name\"#" scenarios/long_haul_lacc.toml
+      if [ -n "${ZOO_MPC:-}" ]; then printf '\n[mpc]\n%s\n' "$ZOO_MPC"; fi
+    } > "$out/$name.toml"
     if ! "$bin" compare "$out/$name.toml" --out "$out/$name" > "$out/$name.txt" 2>&1; then
-      printf '%-36s %-9s %s\n' "${log%.csv}" "$p" "$(head -1 "$out/$name.txt")"
+      printf '%-40s %-9s %s\n' "${log%.csv}" "$p" "$(head -1 "$out/$name.txt")"
       continue
     fi
-    awk -v l="${log%.csv}" -v p="$p" '$1 == "constant" {c = $3} $1 == "predictor" {q = $3; s = $12} $1 == "perfect" {f = $3; fs = $12}
-      END {printf "%-36s %-9s %9s %9s %9s %8s %8s\n", l, p, c, q, f, s, fs}' "$out/$name.txt"
+    python3 - "$out/$name/compare.json" "${log%.csv}" "$p" <<'PY'
+import json, sys
+r = json.load(open(sys.argv[1]))
+m = {x["mode"]: x for x in r["modes"]}
+c, q, f = (m[k] for k in ("constant", "predictor", "perfect"))
+print("%-40s %-9s %9.3f %9.3f %9.3f %7.2f%% %7.2f%% %8.2f %6.3f %6.3f %7.2f %4d" % (
+    sys.argv[2], sys.argv[3], c["fuel_kg"], q["fuel_kg"], f["fuel_kg"],
+    100 * q["fuel_saving_vs_constant"], 100 * f["fuel_saving_vs_constant"],
+    r["savings_fraction_of_perfect"], q["prediction_rmse_mps"], c["prediction_rmse_mps"],
+    min(x["min_gap_m"] for x in m.values()), sum(x["collisions"] for x in m.values())))
+PY
   done
 done

@@ -522,12 +522,26 @@ fn write_timeseries(
             format!("{m}_gap_m"),
             format!("{m}_traction_kn"),
             format!("{m}_brake_kn"),
+            format!("{m}_fuel_g"),
             format!("{m}_driver"),
         ]);
     }
     w.write_record(&header)?;
     let dt = leader.samples.get(1).map(|s| s.t).unwrap_or(1.0);
     let every = ((1.0 / dt).round() as usize).max(1);
+    // Fuel used up to each sample, per mode [g]: where along the trip two modes part.
+    let fuel_g: Vec<Vec<f64>> = runs
+        .iter()
+        .map(|run| {
+            run.samples
+                .iter()
+                .scan(0.0, |acc, f| {
+                    *acc += f.own.fuel_rate_gps * dt;
+                    Some(*acc)
+                })
+                .collect()
+        })
+        .collect();
     for (k, lead) in leader.samples.iter().enumerate().step_by(every) {
         let mut row = vec![
             format!("{:.1}", lead.t),
@@ -535,9 +549,9 @@ fn write_timeseries(
             format!("{:.3}", lead.v),
             format!("{:.4}", lead.grade),
         ];
-        for (r, run) in report.modes.iter().zip(runs) {
+        for ((r, run), fuel) in report.modes.iter().zip(runs).zip(&fuel_g) {
             let Some(f) = run.samples.get(k) else {
-                row.extend(std::iter::repeat_n(String::new(), 5));
+                row.extend(std::iter::repeat_n(String::new(), 6));
                 continue;
             };
             // The control step in force at this sample.
@@ -557,6 +571,7 @@ fn write_timeseries(
                     "{:.2}",
                     (f.own.retarder_force_n + f.own.service_brake_force_n) / 1000.0
                 ),
+                format!("{:.2}", fuel[k]),
                 driver,
             ]);
         }
