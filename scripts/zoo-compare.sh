@@ -3,7 +3,8 @@
 #   scripts/zoo-compare.sh [OUT_DIR] [PREDICTORS...]     (default: out/zoo-compare auto ensemble)
 # Environment:
 #   ZOO_SPLIT = holdout (default) | tune    which half of zoo.csv (`split`) to drive behind
-#   ZOO_ROADS = long_haul (default) | all   the long-haul road only, or every zoo road
+#   ZOO_ROADS = long_haul (default)         a regular expression on the road file names, e.g.
+#               'long_haul|hilly' (the regional road is 26 km: shorter than the 1200 s training)
 #   ZOO_MPC   = TOML lines for an `[mpc]` table, e.g. 'band_fallback = false'
 # Writes the zoo (leadpredict zoo), one scenario per (leader, predictor) built from
 # scenarios/long_haul_lacc.toml with `[leader] log = ...` and the log's road, and prints the
@@ -18,13 +19,12 @@ predictors=("$@")
 split="${ZOO_SPLIT:-holdout}"
 roads="${ZOO_ROADS:-long_haul}"
 case "$split" in tune | holdout) ;; *) echo "ZOO_SPLIT must be tune or holdout, got '$split'" >&2; exit 2 ;; esac
-case "$roads" in long_haul | all) ;; *) echo "ZOO_ROADS must be long_haul or all, got '$roads'" >&2; exit 2 ;; esac
 cargo build --release -q
 bin="${CARGO_TARGET_DIR:-target}/release/leadpredict"
 mkdir -p "$out"
 "$bin" zoo --out "$out/zoo" >/dev/null
 # zoo.csv: log, road, ..., split. The VECTO roads are bundled, the synthetic ones written beside the logs.
-mapfile -t rows < <(awk -F, -v s="$split" -v r="$roads" 'NR > 1 && $NF == s && (r == "all" || $2 == "vecto301_long_haul_10m.csv") {print $1 "," $2}' "$out/zoo/zoo.csv" | sort -u)
+mapfile -t rows < <(awk -F, -v s="$split" -v r="$roads" 'NR > 1 && $NF == s && $2 ~ r {print $1 "," $2}' "$out/zoo/zoo.csv" | sort -u)
 printf '%-40s %-9s %9s %9s %9s %8s %8s %8s %6s %6s %7s %4s\n' leader predictor constant predictor perfect saving perfect fraction rmse rmse_c min_gap coll
 for row in "${rows[@]}"; do
   log="${row%%,*}"

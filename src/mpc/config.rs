@@ -72,6 +72,11 @@ pub struct MpcConfig {
     /// prediction. The economic cost always uses the prediction.
     pub robust_horizon_s: f64,
     pub robust_min_decel_mps2: f64,
+    /// How far a predicted speed change is trusted against the predictor's uncertainty band
+    /// (`Trajectory::std`, only the ensemble gives one): the change from the leader's speed now
+    /// is scaled by `d^2 / (d^2 + band_shrink std^2)`, so a change inside the band fades towards
+    /// the constant-speed prediction (see `mpc::band`). 0: use the prediction as it is.
+    pub band_shrink: f64,
     /// Deceleration when the target is lost for longer than the hold at close range [m/s^2].
     pub lost_target_decel_mps2: f64,
     /// Deceleration to a stop while the radar reports itself blind and no leader is tracked
@@ -136,6 +141,7 @@ impl Default for MpcConfig {
             brake_reaction_s: 0.4,
             robust_horizon_s: 4.0,
             robust_min_decel_mps2: 0.3,
+            band_shrink: 1.0,
             lost_target_decel_mps2: 0.5,
             blind_decel_mps2: 2.0,
             lost_far_gap_m: 100.0,
@@ -237,6 +243,7 @@ impl MpcConfig {
             ("brake_reaction_s", self.brake_reaction_s),
             ("robust_horizon_s", self.robust_horizon_s),
             ("robust_min_decel_mps2", self.robust_min_decel_mps2),
+            ("band_shrink", self.band_shrink),
             ("lost_target_decel_mps2", self.lost_target_decel_mps2),
             ("blind_decel_mps2", self.blind_decel_mps2),
             ("lost_far_gap_m", self.lost_far_gap_m),

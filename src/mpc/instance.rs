@@ -5,6 +5,7 @@ use crate::follow::FollowerInput;
 use crate::predict::Trajectory;
 use crate::vehicle::Truck;
 
+use super::band::shrink_towards_constant;
 use super::plan::sample_trajectory;
 use super::qp::QpInstance;
 use super::safety::LEADER_BRAKING_MPS2;
@@ -29,6 +30,8 @@ impl MpcFollower {
             return None;
         }
         let seen = self.last_seen?;
+        // Where the prediction is unsure its speed changes fade towards constant speed.
+        let traj = shrink_towards_constant(&traj, seen.obs.v.max(0.0), self.config.band_shrink);
         let present = input.radar.target_present;
         let len = self.config.leader_length_m;
         let t = input.t;

@@ -28,6 +28,7 @@
 //! than any prediction (see `robust_bound`), so prediction errors do not eat the safe distance.
 //! Nothing here panics; every failure is a readable [`MpcStatus`].
 
+mod band;
 mod config;
 mod instance;
 mod plan;
