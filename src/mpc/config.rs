@@ -307,4 +307,15 @@ mod tests {
             "{gap} vs {expected}"
         );
     }
+
+    #[test]
+    fn a_negative_band_shrink_is_refused_with_its_name() {
+        let bad = MpcConfig {
+            band_shrink: -1.0,
+            ..MpcConfig::default()
+        };
+        let e = bad.validate().unwrap_err().to_string();
+        assert!(e.contains("band_shrink"), "{e}");
+        assert!(MpcConfig::default().validate().is_ok());
+    }
 }
