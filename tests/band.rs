@@ -77,7 +77,15 @@ fn drive(road: &Arc<Road>, config: MpcConfig, predictor: Box<dyn Predictor>) -> 
     let leader = leader_run(road, &mut CruiseControl::new(SetSpeeds::default()), &clock);
     let mut mpc = MpcFollower::new(config, predictor, Arc::clone(road), &presets::vecto40t());
     let sensors = SensorConfig::default();
-    run_follower(road, &leader, &follower_start(), &mut mpc, &sensors, 7, &clock)
+    run_follower(
+        road,
+        &leader,
+        &follower_start(),
+        &mut mpc,
+        &sensors,
+        7,
+        &clock,
+    )
 }
 
 fn fuel_per_km(run: &FollowerRun) -> f64 {
@@ -100,7 +108,11 @@ fn an_unsure_false_slowdown_costs_a_fraction_of_what_it_costs_when_trusted() {
         band_shrink: 0.0,
         ..MpcConfig::default()
     };
-    let base = fuel_per_km(&drive(&road, MpcConfig::default(), Box::new(ConstantSpeed::new())));
+    let base = fuel_per_km(&drive(
+        &road,
+        MpcConfig::default(),
+        Box::new(ConstantSpeed::new()),
+    ));
     let trusted = drive(&road, trusting, wolf(10.0));
     let banded = drive(&road, MpcConfig::default(), wolf(10.0));
     let excess = |run: &FollowerRun| fuel_per_km(run) / base - 1.0;
