@@ -477,4 +477,57 @@ mod tests {
         // The solver is still usable afterwards.
         assert!(qp.solve(&steady_instance(), &road).status.usable());
     }
+
+    #[test]
+    fn a_climb_longer_than_the_horizon_behind_a_leader_far_ahead_has_a_plan() {
+        // A 40 t truck at 17.5 m/s at the foot of a 5 % climb (22 kN of grade and rolling
+        // resistance against about 17 kN at full power at that speed: it crawls up at about
+        // 13 m/s), the leader 118 m ahead at 17.9 m/s, drafting on, and the nominal profile
+        // the speed now held (as without a plan). Every constraint can be kept: drive at full
+        // traction, fall behind, no bound is near. So every solver path must return a plan;
+        // linearised at 17.5 m/s throughout, the QP's truck decelerated at the power limit of
+        // 17.5 m/s all the way up and its planned speed reached zero (Infeasible).
+        let climb = RoadBuilder::new("climb", 10.0)
+            .flat(100.0)
+            .ramp(6000.0, 0.05)
+            .build();
+        let p = presets::vecto40t();
+        let (v0, v_lead, gap) = (17.5, 17.9, 118.0);
+        let samples = 151;
+        let s0 = 150.0;
+        let lead: Vec<f64> = (0..samples)
+            .map(|k| s0 + gap + v_lead * k as f64)
+            .collect();
+        let inst = QpInstance {
+            v0,
+            s0,
+            gear: p.shift.initial_gear(&p, v0),
+            u_prev_n: p.max_traction_force(v0),
+            sample_dt_s: 1.0,
+            leader_rear_s: lead.clone(),
+            leader_v: vec![v_lead; samples],
+            leader_safe_s: lead,
+            nominal_v: vec![v0; samples],
+        };
+        let cfg = crate::mpc::MpcConfig {
+            drafting: Some(crate::vehicle::Drafting::default()),
+            ..crate::mpc::MpcConfig::default()
+        };
+        for stagewise in [true, false] {
+            let mut qp = MpcQp::new(cfg.grid(), cfg.qp_settings(), p.clone());
+            qp.set_stagewise_first(stagewise);
+            let res = qp.solve(&inst, &climb);
+            assert!(res.status.usable(), "stagewise {stagewise}: {:?}", res.status);
+            let plan = res.plan.expect("a plan");
+            // Nothing binds but traction: no slack, and the truck climbs at full power.
+            assert!(plan.max_slack_m < 1e-6, "slack {}", plan.max_slack_m);
+            let full = p.max_traction_force(v0);
+            assert!(
+                plan.traction_n[0] > 0.95 * full,
+                "stagewise {stagewise}: {} N of {full} N",
+                plan.traction_n[0]
+            );
+        }
+    }
 }
+

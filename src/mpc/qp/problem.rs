@@ -200,10 +200,11 @@ impl MpcQp {
     pub(super) fn stages(&self, inst: &QpInstance, og: &OnGrid, road: &Road) -> Vec<Stage> {
         let p = &self.params;
         let g = &self.grid;
+        let nominal = self.drivable_nominal(inst, og, road);
         let mut s = inst.s0;
         let mut out = Vec::with_capacity(g.steps());
         for k in 0..g.steps() {
-            let (v_a, v_b) = (og.nominal_v[k].max(0.0), og.nominal_v[k + 1].max(0.0));
+            let (v_a, v_b) = (nominal[k], nominal[k + 1]);
             let vbar = 0.5 * (v_a + v_b);
             let s_next = s + g.h[k] * vbar;
             let grade = road.mean_grade(s, s_next);
@@ -245,6 +246,35 @@ impl MpcQp {
                     / 1000.0,
             });
             s = s_next;
+        }
+        out
+    }
+
+    /// The linearisation speeds at the nodes: the instance's nominal speeds, capped by what the
+    /// truck reaches at full traction from `v0` on the road ahead. A nominal profile above that
+    /// (the last plan made before a long climb, or the speed now held over a climb) caps the
+    /// traction at the power limit of a speed the truck cannot keep, so the QP's truck slows
+    /// below the real one's crawl speed and, on a climb longer than the horizon, its planned
+    /// speed reaches zero: the QP is infeasible, the safety law drives, and with no new plan
+    /// the next nominal profile is as wrong (SUMO hilly20 behind a truck on the climb at 11.6
+    /// km: 136 s without a plan).
+    pub(super) fn drivable_nominal(&self, inst: &QpInstance, og: &OnGrid, road: &Road) -> Vec<f64> {
+        let p = &self.params;
+        let g = &self.grid;
+        let mut out = Vec::with_capacity(g.steps() + 1);
+        let (mut s, mut v_reach) = (inst.s0, inst.v0.max(0.0));
+        out.push(og.nominal_v[0].max(0.0).min(v_reach));
+        for k in 0..g.steps() {
+            // Explicit Euler on the nonlinear model at full traction (the equilibrium speed on
+            // a climb is stable, so the coarse 3 s steps settle on it rather than overshoot).
+            let h = g.h[k];
+            let gear = p.shift.initial_gear(p, v_reach);
+            let accel = (p.max_traction_force(v_reach) - p.resistance(v_reach, road.angle(s)))
+                / p.m_tot(gear);
+            let next = (v_reach + h * accel).max(0.0);
+            s += 0.5 * h * (v_reach + next);
+            v_reach = next;
+            out.push(og.nominal_v[k + 1].max(0.0).min(v_reach));
         }
         out
     }
