@@ -544,3 +544,62 @@ fn a_solve_phase_moves_the_regular_solves_onto_its_grid() {
         );
     }
 }
+
+/// Event-triggered re-planning (`replan_max_interval_s`): behind a CC leader on hills with
+/// perfect information, regular solves are skipped while the radar and GPS stay in the plan's
+/// tube, never for longer than the maximum interval, and the fuel is at most 0.1 % above
+/// solving every second (the bound, the MPC's own resolution: see the coarse-grid test
+/// above). It may be lower: a shifted plan keeps coasting where a new solve would trim.
+#[test]
+fn event_triggered_replanning_skips_solves_within_the_tube_and_keeps_the_fuel() {
+    let road = Arc::new(hilly_road());
+    let clk = clock(3000.0, road.length() - 500.0);
+    let leader = cc_leader(&road, &clk);
+    let sensors = SensorConfig::default();
+    let every = MpcConfig::default();
+    let triggered = MpcConfig {
+        replan_max_interval_s: 5.0,
+        ..every.clone()
+    };
+    let run = |cfg: &MpcConfig| {
+        let mpc = MpcFollower::new(
+            cfg.clone(),
+            perfect(&leader),
+            Arc::clone(&road),
+            &presets::vecto40t(),
+        );
+        follow_instrumented(&road, &leader, mpc, false, &sensors, &clk)
+    };
+    let (base, base_f) = run(&every);
+    let (ev, ev_f) = run(&triggered);
+    eprintln!("{}", describe("every second", &base, &base_f.mpc));
+    eprintln!("{}", describe("event-triggered", &ev, &ev_f.mpc));
+    assert!(
+        ev_f.solve_times.len() < base_f.solve_times.len(),
+        "{} solves against {}",
+        ev_f.solve_times.len(),
+        base_f.solve_times.len()
+    );
+    // Never longer than the maximum interval without a solve (plus one control step).
+    for w in ev_f.solve_times.windows(2) {
+        assert!(
+            w[1] - w[0] <= 5.0 + 0.1 + 1e-9,
+            "no solve from {} to {}",
+            w[0],
+            w[1]
+        );
+    }
+    assert_eq!(ev.totals.collisions, 0);
+    assert!(
+        ev.totals.min_gap_m >= triggered.safe_gap_m(),
+        "{}",
+        ev.totals.min_gap_m
+    );
+    let rel = (fuel_per_km(&ev) - fuel_per_km(&base)) / fuel_per_km(&base);
+    assert!(rel < 1e-3, "fuel event-triggered: {:+.3} %", 100.0 * rel);
+    let bad = MpcConfig {
+        replan_max_interval_s: 0.5,
+        ..triggered
+    };
+    assert_eq!(bad.validate().unwrap_err().field, "replan_max_interval_s");
+}

@@ -36,6 +36,20 @@ pub struct MpcConfig {
     /// Time from the measurements a regular solve uses to the start of its plan [s], at most
     /// `solve_interval_s` (0: the plan applies at once). See the module docs.
     pub solve_latency_s: f64,
+    /// Event-triggered re-planning: the longest a plan is followed without a new solve [s]; 0
+    /// (the default): solve every `solve_interval_s`. Above 0 a regular solve is skipped, and
+    /// the plan's forces for that time applied instead, while the radar and GPS stay in the
+    /// plan's tube: the leader's speed within `replan_speed_tube_mps` of the prediction the
+    /// plan was made for, the own speed within it of the planned speed, and the gap within
+    /// `replan_gap_tube_m` of the planned gap. At least `solve_interval_s`, less than
+    /// `horizon_s`.
+    pub replan_max_interval_s: f64,
+    /// Speed half-width of the plan's tube [m/s]. 0.15, about one sigma of the radar's speed
+    /// noise: the 4 sigma of `stale_plan_speed_mps` let the follower drive an old plan 0.5 m/s
+    /// off and cost 0.6 % fuel on long_haul_lacc.
+    pub replan_speed_tube_mps: f64,
+    /// Gap half-width of the plan's tube [m] (0.3, three sigma of the radar's gap noise).
+    pub replan_gap_tube_m: f64,
     /// A plan built with a latency is dropped, and the QP solved at once, when the radar at the
     /// plan's start shows the leader's speed off the plan's prediction by more than this [m/s]
     /// (4 sigma of the radar's speed noise)...
@@ -123,6 +137,9 @@ impl Default for MpcConfig {
             fine_horizon_s: 20.0,
             coarse_dt_s: 3.0,
             solve_interval_s: 1.0,
+            replan_max_interval_s: 0.0,
+            replan_speed_tube_mps: 0.15,
+            replan_gap_tube_m: 0.3,
             solve_latency_s: 0.0,
             stale_plan_speed_mps: 0.5,
             stale_plan_gap_m: 1.0,
@@ -230,6 +247,8 @@ impl MpcConfig {
             ("solve_latency_s", self.solve_latency_s),
             ("stale_plan_speed_mps", self.stale_plan_speed_mps),
             ("stale_plan_gap_m", self.stale_plan_gap_m),
+            ("replan_speed_tube_mps", self.replan_speed_tube_mps),
+            ("replan_gap_tube_m", self.replan_gap_tube_m),
             ("dropout_hold_s", self.dropout_hold_s),
             ("leader_max_decel_mps2", self.leader_max_decel_mps2),
             ("brake_reaction_s", self.brake_reaction_s),
@@ -256,6 +275,18 @@ impl MpcConfig {
                 format!(
                     "must not exceed solve_interval_s = {}, got {}",
                     self.solve_interval_s, self.solve_latency_s
+                )
+            },
+        )?;
+        check::ensure(
+            self.replan_max_interval_s == 0.0
+                || (self.replan_max_interval_s >= self.solve_interval_s
+                    && self.replan_max_interval_s < self.horizon_s),
+            "replan_max_interval_s",
+            || {
+                format!(
+                    "must be 0 (off) or in [solve_interval_s = {}, horizon_s = {}), got {}",
+                    self.solve_interval_s, self.horizon_s, self.replan_max_interval_s
                 )
             },
         )?;

@@ -294,6 +294,21 @@ impl FollowerController for MpcFollower {
         // solves with a latency are only built here and solved later.
         let handback = had_emergency && !self.in_emergency;
         let due = leader.is_some() && (t + TIME_EPS_S >= self.next_solve_t || handback);
+        // Event-triggered re-planning: a regular solve whose plan still holds is skipped and
+        // the plan shifted (its forces for now applied).
+        let shift = due
+            && fallback.is_none()
+            && !handback
+            && !self.solve_at_once
+            && self.pending.is_none()
+            && self.plan_holds(input);
+        if shift {
+            self.next_solve_t = self.next_regular_solve(t);
+            if let Some(plan) = &self.plan {
+                self.forces = plan.forces_at(t);
+            }
+        }
+        let due = due && !shift;
         let deferred = due
             && self.config.solve_latency_s > 0.0
             && self.plan.is_some()

@@ -25,6 +25,20 @@ impl Plan {
     pub fn gap_at(&self, t: f64) -> f64 {
         interp_clamped(&self.qp.tau, &self.qp.gap, t - self.t0)
     }
+
+    /// The planned forces of the interval holding absolute time `t` (the last past the end).
+    pub(super) fn forces_at(&self, t: f64) -> Forces {
+        let tau = &self.qp.tau;
+        let n = self.qp.traction_n.len().min(self.qp.brake_n.len());
+        let k = tau
+            .partition_point(|&x| x <= t - self.t0 + TIME_EPS_S)
+            .saturating_sub(1)
+            .min(n.saturating_sub(1));
+        Forces {
+            traction: self.qp.traction_n.get(k).copied().unwrap_or(0.0),
+            retarding: self.qp.brake_n.get(k).copied().unwrap_or(0.0),
+        }
+    }
 }
 
 fn interp_clamped(x: &[f64], y: &[f64], at: f64) -> f64 {
@@ -109,6 +123,35 @@ impl MpcFollower {
         let planned_gap = inst.leader_rear_s[0] - inst.s0;
         (v_lead - inst.leader_v[0]).abs() <= self.config.stale_plan_speed_mps
             && (radar.gap_m - planned_gap).abs() <= self.config.stale_plan_gap_m
+    }
+
+    /// Whether a regular solve due at `t` can be skipped (event-triggered re-planning, see
+    /// `MpcConfig::replan_max_interval_s`): the plan is younger than the maximum interval and
+    /// the radar and GPS are in its tube.
+    pub(super) fn plan_holds(&self, input: &FollowerInput) -> bool {
+        let max_age = self.config.replan_max_interval_s;
+        let Some(plan) = self.plan.as_ref().filter(|_| max_age > 0.0) else {
+            return false;
+        };
+        let t = input.t;
+        // The plan after the skip must still be followed at the next regular solve.
+        if t + self.config.solve_interval_s > plan.t0 + max_age + TIME_EPS_S {
+            return false;
+        }
+        let radar = &input.radar;
+        if !(radar.target_present
+            && radar.gap_m.is_finite()
+            && radar.relative_speed_mps.is_finite()
+            && !self.prediction.is_empty())
+        {
+            return false;
+        }
+        let v_lead = input.gps.speed_mps + radar.relative_speed_mps;
+        let (_, v_predicted) = sample_trajectory(&self.prediction, t);
+        let tube_v = self.config.replan_speed_tube_mps;
+        (v_lead - v_predicted).abs() <= tube_v
+            && (input.gps.speed_mps - plan.speed_at(t)).abs() <= tube_v
+            && (radar.gap_m - plan.gap_at(t)).abs() <= self.config.replan_gap_tube_m
     }
 
     /// Adopts the pending plan once it has started (solving it first if nobody did), unless the

@@ -495,9 +495,7 @@ mod tests {
         let (v0, v_lead, gap) = (17.5, 17.9, 118.0);
         let samples = 151;
         let s0 = 150.0;
-        let lead: Vec<f64> = (0..samples)
-            .map(|k| s0 + gap + v_lead * k as f64)
-            .collect();
+        let lead: Vec<f64> = (0..samples).map(|k| s0 + gap + v_lead * k as f64).collect();
         let inst = QpInstance {
             v0,
             s0,
@@ -517,7 +515,11 @@ mod tests {
             let mut qp = MpcQp::new(cfg.grid(), cfg.qp_settings(), p.clone());
             qp.set_stagewise_first(stagewise);
             let res = qp.solve(&inst, &climb);
-            assert!(res.status.usable(), "stagewise {stagewise}: {:?}", res.status);
+            assert!(
+                res.status.usable(),
+                "stagewise {stagewise}: {:?}",
+                res.status
+            );
             let plan = res.plan.expect("a plan");
             // Nothing binds but traction: no slack, and the truck climbs at full power.
             assert!(plan.max_slack_m < 1e-6, "slack {}", plan.max_slack_m);
@@ -530,4 +532,3 @@ mod tests {
         }
     }
 }
-
