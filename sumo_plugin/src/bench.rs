@@ -36,6 +36,9 @@ pub struct BenchSpec {
     /// Latency of the followers' regular QP solves [s] (`mpc.solve_latency_s`); they run
     /// while SUMO steps. None: one step. 0: each solve within its control step, nothing overlaps.
     pub solve_latency_s: Option<f64>,
+    /// Longest time between the followers' QP solves with event-triggered re-planning [s]
+    /// (`mpc.replan_max_interval_s`; 0: a solve every `solve_interval_s`).
+    pub replan_max_interval_s: f64,
     /// Directory with longhaul108.net.xml, .rou.xml (its vTypes are reused) and .sumocfg.
     pub scenarios: PathBuf,
     pub seed: u64,
@@ -52,6 +55,7 @@ impl BenchSpec {
             predictor: "auto".into(),
             step_length_s: DEFAULT_STEP_LENGTH_S,
             solve_latency_s: None,
+            replan_max_interval_s: 0.0,
             scenarios: Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/sumo"),
             seed: 1,
         }
@@ -260,8 +264,9 @@ pub fn prepare(spec: &BenchSpec, out: &Path) -> Result<Config, RunError> {
          \n[types.truck_lead_cc]\ncontroller = \"cc\"\nv_cc_kmh = 80\nv_dhsc_kmh = 84\n\
          \n[types.truck_lead_lacc]\ncontroller = \"lacc\"\nv_cc_kmh = 80\nv_dhsc_kmh = 84\n\
          \n[types.truck_follower]\ncontroller = \"mpc\"\npredictor = \"{predictor}\"\nfree_speed_kmh = 80\n\
-         \n[types.truck_follower.mpc]\nsolve_latency_s = {latency}\n",
+         \n[types.truck_follower.mpc]\nsolve_latency_s = {latency}\nreplan_max_interval_s = {replan}\n",
         seed = spec.seed,
+        replan = spec.replan_max_interval_s,
         end = spec.end_s(),
         step = spec.step_length_s,
         predictor = spec.predictor,

@@ -92,6 +92,11 @@ enum Cmd {
         /// step; 0: every solve within its control step, nothing overlaps).
         #[arg(long)]
         solve_latency: Option<f64>,
+        /// Event-triggered re-planning: the MPC followers skip a regular solve while leader,
+        /// own speed and gap stay in the plan's tube, at most this long [s] (0: solve every
+        /// second; `mpc.replan_max_interval_s`).
+        #[arg(long, default_value_t = 0.0)]
+        replan_max_interval: f64,
         /// Seed of the trucks' sensor noise.
         #[arg(long, default_value_t = 1)]
         seed: u64,
@@ -266,6 +271,7 @@ fn run() -> anyhow::Result<()> {
             threads,
             step_length,
             solve_latency,
+            replan_max_interval,
             seed,
         } => {
             if let Some(n) = threads {
@@ -280,6 +286,7 @@ fn run() -> anyhow::Result<()> {
                 predictor,
                 step_length_s: step_length,
                 solve_latency_s: solve_latency,
+                replan_max_interval_s: replan_max_interval,
                 seed,
                 ..BenchSpec::new(trucks, hours)
             };
