@@ -770,8 +770,22 @@ pub fn score(args: &EvaluateArgs) -> anyhow::Result<(EvaluationReport, LeaderLog
     Ok((report, log, road))
 }
 
+/// Writes the thesis-mode free run beside the reference: `t_s,position_m,reference_mps,predicted_mps`.
+fn write_thesis_series(report: &EvaluationReport, log: &LeaderLog, path: &Path) -> anyhow::Result<()> {
+    let Some((t, r, p)) = &report.series else {
+        bail!("report has no series to write");
+    };
+    let n0 = log.len() - t.len();
+    let mut out = String::from("t_s,position_m,reference_mps,predicted_mps\n");
+    for (k, ((t, r), p)) in t.iter().zip(r).zip(p).enumerate() {
+        out.push_str(&format!("{t},{:.2},{r:.4},{p:.4}\n", log.s[n0 + k]));
+    }
+    std::fs::write(path, out).with_context(|| format!("{}: cannot write", path.display()))
+}
+
 /// The `evaluate` command: loads, checks, scores, writes `DIR/evaluation.json`,
-/// `DIR/evaluation.svg` (speed along the road) and `DIR/evaluation_horizon.svg` (RMSE by step).
+/// `DIR/evaluation.svg` (speed along the road), `DIR/evaluation_thesis.csv` (the same as data)
+/// and `DIR/evaluation_horizon.svg` (RMSE by step).
 pub fn run(args: &EvaluateArgs) -> anyhow::Result<EvaluationReport> {
     let (mut report, log, road) = score(args)?;
     std::fs::create_dir_all(&args.out)
@@ -780,6 +794,7 @@ pub fn run(args: &EvaluateArgs) -> anyhow::Result<EvaluationReport> {
     plot(&report, &log, &road, &svg)?;
     plot_horizon(&report, &args.out.join("evaluation_horizon.svg"))?;
     report.plot = Some(svg.display().to_string());
+    write_thesis_series(&report, &log, &args.out.join("evaluation_thesis.csv"))?;
     let json = args.out.join("evaluation.json");
     std::fs::write(&json, serde_json::to_string_pretty(&report)?)
         .with_context(|| format!("{}: cannot write", json.display()))?;

@@ -324,3 +324,75 @@ pub fn run(args: &ZooArgs) -> anyhow::Result<Vec<ZooEntry>> {
     write_json(&args.out.join("zoo.json"), &entries)?;
     Ok(entries)
 }
+
+/// One log of a written zoo, read back for the predictors' studies.
+#[derive(Debug, Clone)]
+pub struct ZooLog {
+    /// The log's file name in the zoo directory.
+    pub name: String,
+    /// The leader design (`cc`, `lacc`, `pi`, `eco`, `human`).
+    pub design: String,
+    pub held_out: bool,
+    pub road: std::sync::Arc<Road>,
+    pub log: crate::evaluate::LeaderLog,
+}
+
+/// Reads `DIR/zoo.csv` and the logs and roads it lists; `held_out` picks the part (None: both).
+/// Errors name the index file and its line, or the log.
+pub fn read(dir: &Path, held_out: Option<bool>) -> anyhow::Result<Vec<ZooLog>> {
+    let index = dir.join("zoo.csv");
+    let mut reader = csv::Reader::from_path(&index)
+        .with_context(|| format!("{}: cannot read the zoo index", index.display()))?;
+    let header = reader.headers()?.clone();
+    let column = |name: &str| {
+        header.iter().position(|h| h == name).ok_or_else(|| {
+            anyhow::anyhow!("{}:1: header lacks column `{name}`", index.display())
+        })
+    };
+    let (log_c, road_c, design_c, split_c) = (
+        column("log")?,
+        column("road")?,
+        column("controller")?,
+        column("split")?,
+    );
+    let mut roads: Vec<(String, std::sync::Arc<Road>)> = Vec::new();
+    let mut out = Vec::new();
+    for (k, record) in reader.records().enumerate() {
+        let line = k + 2;
+        let record = record.with_context(|| format!("{}:{line}", index.display()))?;
+        let field = |c: usize| record.get(c).unwrap_or("").to_string();
+        let split = field(split_c);
+        let is_held_out = match split.as_str() {
+            "holdout" => true,
+            "tune" => false,
+            other => anyhow::bail!(
+                "{}:{line}: column `split`: `{other}` is neither `tune` nor `holdout`",
+                index.display()
+            ),
+        };
+        if held_out.is_some_and(|h| h != is_held_out) {
+            continue;
+        }
+        let road_file = field(road_c);
+        let road = match roads.iter().find(|(f, _)| *f == road_file) {
+            Some((_, r)) => r.clone(),
+            None => {
+                let r = std::sync::Arc::new(
+                    Road::from_csv(dir.join(&road_file))
+                        .with_context(|| format!("{}:{line}: column `road`", index.display()))?,
+                );
+                roads.push((road_file, r.clone()));
+                r
+            }
+        };
+        let name = field(log_c);
+        out.push(ZooLog {
+            log: crate::evaluate::LeaderLog::load(&dir.join(&name))?,
+            name,
+            design: field(design_c),
+            held_out: is_held_out,
+            road,
+        });
+    }
+    Ok(out)
+}

@@ -18,8 +18,8 @@
 use super::auto::ControllerChecks;
 use super::switched_greybox::self_check::DuePoints;
 use super::{
-    Estimates, Horizon, LearnedMap, Observation, Predictor, RoadMap, SwitchedArx, SwitchedGreybox,
-    Trajectory,
+    interp, Estimates, Horizon, LearnedMap, Observation, Predictor, RoadMap, SwitchedArx,
+    SwitchedGreybox, Trajectory,
 };
 use crate::control::ControllerKind;
 
@@ -129,6 +129,31 @@ impl Scores {
     }
 }
 
+/// Lead time over which constant speed's share fades out past the longest scored horizon [s].
+/// Constant speed's error keeps growing with the lead time (to twice the variance of the
+/// speed, where the leader has forgotten where it was), while a model that follows the road
+/// keeps its error: beyond the horizons scored, the evidence for constant speed runs out, and
+/// a long free run (thesis mode) mixed with it stays near the last measured speed.
+const CONSTANT_FADE_S: f64 = 150.0;
+
+/// `w` at lead time `tau` past the longest scored horizon: constant speed's share falls
+/// linearly to 0 over [`CONSTANT_FADE_S`] and goes to the other candidates in proportion to
+/// theirs; without other candidates constant speed keeps it all.
+fn fade_out_constant(mut w: [f64; N], tau: f64) -> [f64; N] {
+    let others: f64 = w[1..].iter().sum();
+    if others <= 0.0 {
+        return w;
+    }
+    let past = tau - SCORED_HORIZONS_S[H - 1];
+    let keep = (1.0 - past / CONSTANT_FADE_S).clamp(0.0, 1.0);
+    let moved = w[0] * (1.0 - keep);
+    w[0] -= moved;
+    for wc in w[1..].iter_mut() {
+        *wc += moved * *wc / others;
+    }
+    w
+}
+
 pub struct EnsemblePredictor {
     cc: Box<dyn Predictor>,
     lacc: SwitchedGreybox,
@@ -228,7 +253,7 @@ impl EnsemblePredictor {
         }
         if i == H {
             let (w, mse) = mixes[H - 1];
-            return (w, mse.sqrt());
+            return (fade_out_constant(w, tau), mse.sqrt());
         }
         let (a, b) = (SCORED_HORIZONS_S[i - 1], SCORED_HORIZONS_S[i]);
         let x = (tau - a) / (b - a);
@@ -269,6 +294,10 @@ impl Predictor for EnsemblePredictor {
         self.belief = self.classify();
     }
 
+    /// The candidates are mixed where they are on the road, not at the same time: their free
+    /// runs drift apart in position (by kilometres over a thesis-mode test period), and speeds
+    /// mixed at one time would average one candidate's climb with another's level road. At
+    /// each step the mixed trajectory takes every candidate's speed at the mix's own position.
     fn predict(&self, horizon: &Horizon) -> Trajectory {
         let Some(obs) = self.last else {
             return Trajectory::default();
@@ -279,18 +308,40 @@ impl Predictor for EnsemblePredictor {
             .map(|k| Self::mix_at(&mixes, k as f64 * horizon.dt))
             .collect();
         let wanted: [bool; N] = std::array::from_fn(|c| at.iter().any(|(w, _)| w[c] > 0.0));
-        let speeds = self.candidate_speeds(&obs, horizon, wanted);
-        let v: Vec<f64> = at
-            .iter()
-            .enumerate()
-            .map(|(k, (w, _))| {
-                (0..N)
-                    .filter_map(|c| speeds[c].as_ref().map(|v| w[c] * v[k]))
-                    .sum::<f64>()
-                    .max(0.0)
+        let runs: [Option<Trajectory>; N] = std::array::from_fn(|c| {
+            if !wanted[c] {
+                return None;
+            }
+            Some(match self.candidate(c) {
+                None => super::ConstantSpeed::from_observation(&obs, horizon),
+                Some(p) => p.predict(horizon),
             })
-            .collect();
-        let mut out = Trajectory::from_speeds(obs.t, obs.s, horizon.dt, v);
+            .filter(|run| !run.is_empty())
+        });
+        let mixed_at = |k: usize, s: f64| {
+            let w = &at[k].0;
+            (0..N)
+                .filter_map(|c| runs[c].as_ref().map(|r| w[c] * interp(&r.s, &r.v, s)))
+                .sum::<f64>()
+                .max(0.0)
+        };
+        let mut out = Trajectory {
+            t: (0..n).map(|k| obs.t + k as f64 * horizon.dt).collect(),
+            s: Vec::with_capacity(n),
+            v: Vec::with_capacity(n),
+            std: None,
+        };
+        let (mut s, mut v) = (obs.s, mixed_at(0, obs.s));
+        for k in 0..n {
+            out.s.push(s);
+            out.v.push(v);
+            if k + 1 < n {
+                // Heun: the speed at the Euler position, then the trapezoid.
+                let next = mixed_at(k + 1, s + v * horizon.dt);
+                s += 0.5 * (v + next) * horizon.dt;
+                v = next;
+            }
+        }
         if at.iter().all(|(_, sd)| sd.is_finite()) {
             out.std = Some(at.iter().map(|(_, sd)| *sd).collect());
         }
@@ -392,10 +443,27 @@ mod tests {
         // Now the error is 0 and grows to the first scored horizon.
         assert_eq!(EnsemblePredictor::mix_at(&mixes, 0.0).1, 0.0);
         assert!((EnsemblePredictor::mix_at(&mixes, 5.0).1 - 1.0).abs() < 1e-12);
-        // Past the longest scored horizon the last mix holds.
+        // Past the longest scored horizon the last mix holds (constant speed alone).
         assert_eq!(
             EnsemblePredictor::mix_at(&mixes, 1e4),
             (mixes[H - 1].0, 2.0)
         );
+    }
+
+    #[test]
+    fn constant_speed_fades_out_of_long_free_runs_when_a_model_has_a_share() {
+        let mut mixes = [([0.5, 0.3, 0.0, 0.2], 4.0); H];
+        mixes[H - 1].1 = 9.0;
+        let longest = SCORED_HORIZONS_S[H - 1];
+        // At the longest scored horizon the scored mix holds.
+        assert_eq!(EnsemblePredictor::mix_at(&mixes, longest).0, mixes[H - 1].0);
+        // Halfway through the fade half of constant's share has moved, 3:2 to the models.
+        let (w, sd) = EnsemblePredictor::mix_at(&mixes, longest + 0.5 * CONSTANT_FADE_S);
+        let expect = [0.25, 0.3 + 0.15, 0.0, 0.2 + 0.1];
+        assert!(w.iter().zip(expect).all(|(a, b)| (a - b).abs() < 1e-12), "{w:?}");
+        assert_eq!(sd, 3.0);
+        // After it, only the models.
+        let (w, _) = EnsemblePredictor::mix_at(&mixes, longest + 2.0 * CONSTANT_FADE_S);
+        assert!(w[0] == 0.0 && (w[1] - 0.6).abs() < 1e-12 && (w[3] - 0.4).abs() < 1e-12, "{w:?}");
     }
 }

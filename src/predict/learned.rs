@@ -9,7 +9,8 @@
 //! grade hinges at 0.5/1.5/3 %), holds a cap downhill (the `dv > 0` terms and the speed range
 //! clamp), and a look-ahead controller reacts to the grades ahead (the two preview means). Ridge
 //! shrinks every unexcited feature to 0, i.e. to constant speed. The set speed is the kernel
-//! mode of the observed speeds (trucks spend most time at it).
+//! mode of the speeds observed on level road (trucks spend most time at it there; on a long
+//! climb a heavy truck crawls at its power limit, a sharper peak than its cruise speed).
 
 use std::collections::VecDeque;
 
@@ -53,6 +54,11 @@ const HINGES: [f64; 3] = [0.005, 0.015, 0.03];
 const MAX_ACCEL: f64 = 1.0;
 /// The free run stays within the observed speed range widened by this much [m/s].
 const RANGE_SLACK: f64 = 0.5;
+/// Road counts as level for the set-speed estimate where the grade under the truck and the
+/// 20 s preview are both within this [fraction]: a 60 t truck holds 80 km/h up 0.5 %.
+const LEVEL_GRADE: f64 = 0.005;
+/// Level rows needed before the set speed is estimated from them alone (two minutes).
+const LEVEL_ROWS: usize = 120;
 
 /// Grade-dependent inputs of one row, computed once when it is observed.
 #[derive(Debug, Clone, Copy)]
@@ -112,6 +118,16 @@ struct Fitted {
     v_hi: f64,
 }
 
+/// The kernel mode of the speeds on level road, with [`LEVEL_ROWS`] of them.
+fn set_speed_of(rows: &VecDeque<Row>) -> Option<f64> {
+    let level: Vec<f64> = rows
+        .iter()
+        .filter(|r| r.grades.here.abs() <= LEVEL_GRADE && r.grades.near.abs() <= LEVEL_GRADE)
+        .map(|r| r.v)
+        .collect();
+    (level.len() >= LEVEL_ROWS).then(|| stats::kernel_mode_of(&level, 0.05, 0.2))
+}
+
 pub struct LearnedMap {
     road: RoadMap,
     /// Raw observations awaiting smoothing (the last 2 * SMOOTH_HALF + 2).
@@ -168,7 +184,7 @@ impl LearnedMap {
 
     fn refit(&mut self) {
         let speeds: Vec<f64> = self.rows.iter().map(|r| r.v).collect();
-        let v_set = stats::kernel_mode_of(&speeds, 0.05, 0.2);
+        let v_set = set_speed_of(&self.rows).unwrap_or_else(|| stats::kernel_mode_of(&speeds, 0.05, 0.2));
         let v_lo = speeds.iter().copied().fold(f64::INFINITY, f64::min);
         let v_hi = speeds.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let mut ata = Matrix::zeros();
