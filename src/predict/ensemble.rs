@@ -47,6 +47,13 @@ const MIN_EVIDENCE: f64 = 12.0;
 const MIX_POWER: i32 = 4;
 /// Smallest share of the mix a candidate keeps.
 const MIN_SHARE: f64 = 0.1;
+/// The grey box, where the leader shows the look-ahead pattern, is weighed as if its mean squared error were this
+/// fraction of what was scored: another candidate takes over only with clearly smaller errors.
+/// The scores are those of the candidates' past selves, and a thesis predictor keeps learning its
+/// leader (the grey box refits at every new downhill dip), so behind our LACC the learned map
+/// kept half the mix at 60-150 s for ten minutes after training with scores from before the grey
+/// box had learned (compare: fraction of perfect 0.69 against the classifier's 0.72).
+const BELIEF_ERROR_FACTOR: f64 = 0.5;
 
 /// Exponentially forgotten squared errors of every candidate at every scored horizon, with a
 /// long and a short memory.
@@ -99,7 +106,10 @@ impl Scores {
 
     /// Mixing weights at horizon `h` and the mean squared error they imply (the weighted mean of
     /// the candidates' errors, an upper bound of the mix's own).
-    fn mix(&self, h: usize) -> ([f64; N], f64) {
+    /// `believed` is the candidate built for the controller the classifier believes drives the
+    /// leader, where the evidence is decisive: its error counts [`BELIEF_ERROR_FACTOR`] times in the weights (never in the
+    /// comparison with constant speed).
+    fn mix(&self, h: usize, believed: Option<usize>) -> ([f64; N], f64) {
         let mut w = [0.0; N];
         if !self.has_evidence(h) {
             w[0] = 1.0;
@@ -109,7 +119,12 @@ impl Scores {
         let mut total = 0.0;
         for c in 0..N {
             if mse[c] <= mse[0] {
-                w[c] = mse[c].powi(-MIX_POWER);
+                let prior = if Some(c) == believed {
+                    BELIEF_ERROR_FACTOR
+                } else {
+                    1.0
+                };
+                w[c] = (prior * mse[c]).powi(-MIX_POWER);
                 total += w[c];
             }
         }
@@ -268,7 +283,19 @@ impl EnsemblePredictor {
     /// The mixing weights of every candidate at every scored horizon (constant only without
     /// evidence).
     pub fn weights(&self) -> [[f64; N]; H] {
-        std::array::from_fn(|h| self.scores.mix(h).0)
+        std::array::from_fn(|h| self.scores.mix(h, self.believed_candidate()).0)
+    }
+
+    /// The grey box, where the classifier has seen the look-ahead pattern it was built for: the
+    /// leader coasts into dips before downhills and the grey box has fitted the rule that starts
+    /// them. (A CC belief rests on the absence of that pattern, which any reactive design shares:
+    /// PI and human leaders.)
+    fn believed_candidate(&self) -> Option<usize> {
+        let m = self.lacc.model()?;
+        (self.belief == Some(ControllerKind::Lacc)
+            && m.coast.is_some()
+            && m.rule != super::switched_greybox::StartRule::None)
+            .then_some(2)
     }
 
     fn classify(&self) -> Option<ControllerKind> {
@@ -302,7 +329,8 @@ impl Predictor for EnsemblePredictor {
         let Some(obs) = self.last else {
             return Trajectory::default();
         };
-        let mixes: [([f64; N], f64); H] = std::array::from_fn(|h| self.scores.mix(h));
+        let believed = self.believed_candidate();
+        let mixes: [([f64; N], f64); H] = std::array::from_fn(|h| self.scores.mix(h, believed));
         let n = horizon.points();
         let at: Vec<([f64; N], f64)> = (0..n)
             .map(|k| Self::mix_at(&mixes, k as f64 * horizon.dt))
@@ -389,13 +417,13 @@ mod tests {
     fn the_mix_is_constant_speed_without_evidence_and_never_takes_a_worse_candidate() {
         let mut s = Scores::default();
         // Not enough evidence: constant speed only, and no std.
-        let (w, mse) = s.mix(0);
+        let (w, mse) = s.mix(0, None);
         assert_eq!(w, [1.0, 0.0, 0.0, 0.0]);
         assert!(mse.is_nan());
         // Candidates 1 and 3 better than constant, 2 slightly worse (it would keep a share).
         s.weight[0][0] = MIN_EVIDENCE;
         s.sse[0][0] = [4.0, 3.0, 4.05, 3.0].map(|x| x * MIN_EVIDENCE);
-        let (w, mse) = s.mix(0);
+        let (w, mse) = s.mix(0, None);
         assert_eq!(w[2], 0.0, "{w:?}");
         assert!(w[0] > 0.0 && w[0] < w[1], "{w:?}");
         assert!((w[1] - w[3]).abs() < 1e-12, "{w:?}");
@@ -421,11 +449,11 @@ mod tests {
         // 0.85 m^2/s^2); in the short one the grey box's past weighs e^-2 (0.30 m^2/s^2).
         let long_only = |c: usize| s.sse[0][0][c] / s.weight[0][0];
         assert!(long_only(2) > long_only(3), "{}", long_only(2));
-        let (w, _) = s.mix(0);
+        let (w, _) = s.mix(0, None);
         assert!(w[2] > 0.8 && w[2] > w[3], "{w:?}");
         // Without the short memory's evidence, the long memory decides.
         s.weight[1][0] = 0.0;
-        let (w, _) = s.mix(0);
+        let (w, _) = s.mix(0, None);
         assert!(w[3] > w[2], "{w:?}");
     }
 
