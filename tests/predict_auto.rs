@@ -4,7 +4,7 @@
 use std::sync::Arc;
 
 use leadpredict::control::{self, ControllerKind, SetSpeeds};
-use leadpredict::predict::{AutoPredictor, Horizon, Observation, Predictor};
+use leadpredict::predict::{self, AutoPredictor, Horizon, Observation, Predictor};
 use leadpredict::road::Road;
 use leadpredict::sensor::{SensorConfig, Sensors};
 use leadpredict::vehicle::{presets, Truck};
@@ -44,8 +44,18 @@ fn leader_samples(road: &Road, kind: ControllerKind, seed: u64) -> Vec<Observati
 /// Fraction of the test time (after the training period) the classifier names `truth`.
 fn fraction_right(kind: ControllerKind, seed: u64) -> f64 {
     let road = Arc::new(Road::from_csv(ROAD).expect("long-haul road"));
-    let samples = leader_samples(&road, kind, seed);
-    let mut auto = AutoPredictor::new(road);
+    fraction_right_of(&mut AutoPredictor::new(road.clone()), &road, kind, seed)
+}
+
+/// The same for any predictor that names the controller (`auto`, the ensemble, names it from
+/// the same evidence).
+fn fraction_right_of(
+    auto: &mut dyn Predictor,
+    road: &Road,
+    kind: ControllerKind,
+    seed: u64,
+) -> f64 {
+    let samples = leader_samples(road, kind, seed);
     let (mut right, mut total) = (0usize, 0usize);
     for o in &samples {
         auto.observe(o);
@@ -72,4 +82,16 @@ fn names_lacc_on_an_lacc_leader() {
     let f = fraction_right(ControllerKind::Lacc, 4);
     eprintln!("LACC leader: right {:.1} % of test time", 100.0 * f);
     assert!(f >= 0.95, "{f}");
+}
+
+#[test]
+fn auto_the_ensemble_names_both_controllers_too() {
+    let road = Arc::new(Road::from_csv(ROAD).expect("long-haul road"));
+    for (kind, seed) in [(ControllerKind::Cc, 3), (ControllerKind::Lacc, 4)] {
+        let mut auto = predict::make("auto", road.clone()).unwrap();
+        assert_eq!(auto.name(), "auto");
+        let f = fraction_right_of(auto.as_mut(), &road, kind, seed);
+        eprintln!("auto on a {kind} leader: right {:.1} % of test time", 100.0 * f);
+        assert!(f >= 0.95, "{kind}: {f}");
+    }
 }

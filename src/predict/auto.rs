@@ -1,4 +1,5 @@
-//! `auto`: the controller classifier the thesis leaves to future work (section 7.2). It runs the
+//! `classifier` (the default `auto` until issue 11; `auto` is now the [ensemble]
+//! (super::EnsemblePredictor)): the controller classifier the thesis leaves to future work (section 7.2). It runs the
 //! CC predictor ([`SwitchedArx`]) and the LACC predictor ([`SwitchedGreybox`]) side by side and
 //! answers with the one whose controller it believes drives the leader.
 //!
@@ -164,7 +165,7 @@ pub(super) fn believed_estimates(
 
 impl Predictor for AutoPredictor {
     fn name(&self) -> &'static str {
-        "auto"
+        "classifier"
     }
 
     fn observe(&mut self, obs: &Observation) {

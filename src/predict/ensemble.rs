@@ -169,7 +169,48 @@ fn fade_out_constant(mut w: [f64; N], tau: f64) -> [f64; N] {
     w
 }
 
+/// The candidates' runs mixed where they are on the road: at each step `k` (of `dt`) the mix
+/// takes every run's speed at the mix's own position, weighted by `weights[k]`, and integrates
+/// it (Heun: the speed at the Euler position, then the trapezoid).
+fn mix_by_position(
+    runs: &[Option<Trajectory>; N],
+    weights: &[[f64; N]],
+    t0: f64,
+    s0: f64,
+    dt: f64,
+) -> Trajectory {
+    let n = weights.len();
+    let mixed_at = |k: usize, s: f64| {
+        (0..N)
+            .filter_map(|c| runs[c].as_ref().map(|r| weights[k][c] * interp(&r.s, &r.v, s)))
+            .sum::<f64>()
+            .max(0.0)
+    };
+    let mut out = Trajectory {
+        t: (0..n).map(|k| t0 + k as f64 * dt).collect(),
+        s: Vec::with_capacity(n),
+        v: Vec::with_capacity(n),
+        std: None,
+    };
+    if n == 0 {
+        return out;
+    }
+    let (mut s, mut v) = (s0, mixed_at(0, s0));
+    for k in 0..n {
+        out.s.push(s);
+        out.v.push(v);
+        if k + 1 < n {
+            let next = mixed_at(k + 1, s + v * dt);
+            s += 0.5 * (v + next) * dt;
+            v = next;
+        }
+    }
+    out
+}
+
 pub struct EnsemblePredictor {
+    /// `ensemble`, or `auto` where it is the default predictor.
+    name: &'static str,
     cc: Box<dyn Predictor>,
     lacc: SwitchedGreybox,
     learned: LearnedMap,
@@ -185,7 +226,13 @@ pub struct EnsemblePredictor {
 
 impl EnsemblePredictor {
     pub fn new(road: RoadMap) -> Self {
+        Self::named("ensemble", road)
+    }
+
+    /// The ensemble under another predictor name (`auto`).
+    pub fn named(name: &'static str, road: RoadMap) -> Self {
         EnsemblePredictor {
+            name,
             cc: Box::new(SwitchedArx::new(road.clone())),
             lacc: SwitchedGreybox::new(road.clone()),
             learned: LearnedMap::new(road),
@@ -286,16 +333,22 @@ impl EnsemblePredictor {
         std::array::from_fn(|h| self.scores.mix(h, self.believed_candidate()).0)
     }
 
-    /// The grey box, where the classifier has seen the look-ahead pattern it was built for: the
-    /// leader coasts into dips before downhills and the grey box has fitted the rule that starts
-    /// them. (A CC belief rests on the absence of that pattern, which any reactive design shares:
-    /// PI and human leaders.)
+    /// The candidate built for the controller the classifier believes in, where the evidence
+    /// is decisive and that candidate has learned its leader: the grey box where the leader
+    /// coasts into dips before downhills and the grey box has fitted the rule that starts them;
+    /// the switched ARX where the downhills came without dips and it is trained (an untrained
+    /// candidate predicts constant speed, which must not be favoured).
     fn believed_candidate(&self) -> Option<usize> {
         let m = self.lacc.model()?;
-        (self.belief == Some(ControllerKind::Lacc)
-            && m.coast.is_some()
-            && m.rule != super::switched_greybox::StartRule::None)
-            .then_some(2)
+        m.coast?;
+        match self.belief? {
+            ControllerKind::Lacc => (m.rule != super::switched_greybox::StartRule::None
+                && self.lacc.is_trained())
+            .then_some(2),
+            ControllerKind::Cc => (m.rule == super::switched_greybox::StartRule::None
+                && self.cc.is_trained())
+            .then_some(1),
+        }
     }
 
     fn classify(&self) -> Option<ControllerKind> {
@@ -305,7 +358,7 @@ impl EnsemblePredictor {
 
 impl Predictor for EnsemblePredictor {
     fn name(&self) -> &'static str {
-        "ensemble"
+        self.name
     }
 
     fn observe(&mut self, obs: &Observation) {
@@ -346,30 +399,8 @@ impl Predictor for EnsemblePredictor {
             })
             .filter(|run| !run.is_empty())
         });
-        let mixed_at = |k: usize, s: f64| {
-            let w = &at[k].0;
-            (0..N)
-                .filter_map(|c| runs[c].as_ref().map(|r| w[c] * interp(&r.s, &r.v, s)))
-                .sum::<f64>()
-                .max(0.0)
-        };
-        let mut out = Trajectory {
-            t: (0..n).map(|k| obs.t + k as f64 * horizon.dt).collect(),
-            s: Vec::with_capacity(n),
-            v: Vec::with_capacity(n),
-            std: None,
-        };
-        let (mut s, mut v) = (obs.s, mixed_at(0, obs.s));
-        for k in 0..n {
-            out.s.push(s);
-            out.v.push(v);
-            if k + 1 < n {
-                // Heun: the speed at the Euler position, then the trapezoid.
-                let next = mixed_at(k + 1, s + v * horizon.dt);
-                s += 0.5 * (v + next) * horizon.dt;
-                v = next;
-            }
-        }
+        let weights: Vec<[f64; N]> = at.iter().map(|(w, _)| *w).collect();
+        let mut out = mix_by_position(&runs, &weights, obs.t, obs.s, horizon.dt);
         if at.iter().all(|(_, sd)| sd.is_finite()) {
             out.std = Some(at.iter().map(|(_, sd)| *sd).collect());
         }
@@ -476,6 +507,54 @@ mod tests {
             EnsemblePredictor::mix_at(&mixes, 1e4),
             (mixes[H - 1].0, 2.0)
         );
+    }
+
+    #[test]
+    fn candidates_are_mixed_at_the_same_place_not_at_the_same_time() {
+        // Two runs that obey one speed law of the road, f(s) and f(s) + 2 m/s: after 1000 s
+        // they are 2 km apart. Mixed half and half, the speed at every place is f(s) + 1.
+        let f = |s: f64| 20.0 + 3.0 * (2.0 * std::f64::consts::PI * s / 3000.0).sin();
+        let run = |offset: f64| {
+            let mut r = Trajectory::default();
+            let mut s = 0.0;
+            // Longer than the mix: a mix ahead of a slower run's end would hold its last speed.
+            for k in 0..=1500 {
+                r.t.push(k as f64);
+                r.s.push(s);
+                r.v.push(f(s) + offset);
+                for _ in 0..10 {
+                    s += (f(s) + offset) * 0.1;
+                }
+            }
+            r
+        };
+        let runs = [None, Some(run(0.0)), Some(run(2.0)), None];
+        let weights = vec![[0.0, 0.5, 0.5, 0.0]; 1001];
+        let mixed = mix_by_position(&runs, &weights, 0.0, 0.0, 1.0);
+        // Tolerance: interpolating the runs linearly between their 1 s points (about 20 m
+        // apart; f'' 20^2 / 8 is 0.01 m/s).
+        for (s, v) in mixed.s.iter().zip(&mixed.v) {
+            assert!((v - (f(*s) + 1.0)).abs() < 0.05, "at {s} m: {v} vs {}", f(*s) + 1.0);
+        }
+    }
+
+    #[test]
+    fn the_believed_candidate_keeps_the_mix_unless_another_is_clearly_better() {
+        let mut s = Scores::default();
+        s.weight[0][0] = MIN_EVIDENCE;
+        // The grey box (2) scored 1.3 times the learned map's (3) squared error.
+        s.sse[0][0] = [4.0, 4.0, 1.3, 1.0].map(|x| x * MIN_EVIDENCE);
+        let (w, _) = s.mix(0, None);
+        assert!(w[3] > w[2], "{w:?}");
+        let (w, _) = s.mix(0, Some(2));
+        assert!(w[2] > w[3], "{w:?}");
+        // Twice as bad in squared error: the learned map leads again.
+        s.sse[0][0][2] = 2.2 * MIN_EVIDENCE;
+        let (w, _) = s.mix(0, Some(2));
+        assert!(w[3] > w[2], "{w:?}");
+        // Worse than constant speed, a believed candidate stays out.
+        s.sse[0][0][2] = 4.1 * MIN_EVIDENCE;
+        assert_eq!(s.mix(0, Some(2)).0[2], 0.0);
     }
 
     #[test]

@@ -310,6 +310,31 @@ mod tests {
     }
 
     #[test]
+    fn the_set_speed_is_the_speed_held_on_level_road_not_a_crawl_up_a_long_climb() {
+        let row = |v: f64, grade: f64| Row {
+            v,
+            grades: Grades {
+                here: grade,
+                near: grade,
+                far: grade,
+            },
+            dv_next: 0.0,
+        };
+        // 400 s crawling up 6 % at 9.5 m/s, 600 s on level road spread over 21.5-22.5 m/s:
+        // the crawl is the sharper peak of all the speeds.
+        let mut rows: VecDeque<Row> = (0..400).map(|_| row(9.5, 0.06)).collect();
+        rows.extend((0..600).map(|k| row(21.5 + (k % 100) as f64 / 100.0, 0.002)));
+        let all: Vec<f64> = rows.iter().map(|r| r.v).collect();
+        assert!((stats::kernel_mode_of(&all, 0.05, 0.2) - 9.5).abs() < 0.1);
+        // Within the level speeds' spread of their centre.
+        let v_set = set_speed_of(&rows).unwrap();
+        assert!((v_set - 22.0).abs() <= 0.5, "{v_set}");
+        // Too little level road: no estimate from it.
+        rows.truncate(400 + LEVEL_ROWS - 1);
+        assert!(set_speed_of(&rows).is_none());
+    }
+
+    #[test]
     fn learns_an_unknown_speed_law_from_the_grades_and_beats_constant_speed() {
         let road = Arc::new(
             RoadBuilder::new("hills", 10.0)

@@ -207,7 +207,7 @@ pub trait Predictor: Send {
 pub type RoadMap = Arc<Road>;
 
 /// Names accepted by [`make`].
-pub const PREDICTOR_NAMES: [&str; 7] = [
+pub const PREDICTOR_NAMES: [&str; 8] = [
     "constant",
     "arx",
     "learned",
@@ -215,6 +215,7 @@ pub const PREDICTOR_NAMES: [&str; 7] = [
     "switched_greybox",
     "auto",
     "ensemble",
+    "classifier",
 ];
 
 /// Builds a predictor by name with its default configuration (`perfect` needs the true
@@ -227,8 +228,10 @@ pub fn make(name: &str, road: Arc<Road>) -> Result<Box<dyn Predictor>, String> {
         "learned" => Box::new(LearnedMap::new(road)),
         "switched_arx" => Box::new(SwitchedArx::new(road)),
         "switched_greybox" => Box::new(SwitchedGreybox::new(road)),
-        "auto" => Box::new(AutoPredictor::new(road)),
+        // `auto` is the online ensemble; the controller classifier alone is `classifier`.
+        "auto" => Box::new(EnsemblePredictor::named("auto", road)),
         "ensemble" => Box::new(EnsemblePredictor::new(road)),
+        "classifier" => Box::new(AutoPredictor::new(road)),
         _ => {
             return Err(format!(
                 "unknown predictor `{name}`; valid names: {}",
