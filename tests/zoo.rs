@@ -400,3 +400,43 @@ fn zoo_parameters_are_validated_with_the_field_name() {
     assert_eq!(sc.leader_tuning().human.reaction_s, 1.2);
     assert_eq!(sc.scenario_leader_run().controller.as_str(), "cc");
 }
+
+/// `study generalization --zoo DIR` reads the zoo's index by part; a log shorter than the 1200 s
+/// of training is trained on its first 60 % (the regional road's logs are); a bad split is
+/// refused with the index's file and line.
+#[test]
+fn the_generalization_study_reads_a_zoo_by_part_and_names_a_bad_index_line() {
+    use leadpredict::generalization::{self, GeneralizationArgs, Part};
+    let dir = tempfile::tempdir().unwrap();
+    write_zoo_log(dir.path());
+    let header = "log,road,controller,split\n";
+    let rows = "leader.csv,road.csv,pi,tune\nleader.csv,road.csv,pi,holdout\n";
+    std::fs::write(dir.path().join("zoo.csv"), format!("{header}{rows}")).unwrap();
+    let held_out = leadpredict::cmd::zoo::read(dir.path(), Some(true)).unwrap();
+    assert_eq!(held_out.len(), 1);
+    assert!(held_out[0].held_out && held_out[0].design == "pi");
+    let args = GeneralizationArgs {
+        part: Part::All,
+        predictors: vec!["constant".into()],
+        train_until: 1200.0,
+        limit: None,
+        write_logs: None,
+        zoo: Some(dir.path().to_path_buf()),
+        zoo_only: true,
+        out: dir.path().join("out"),
+    };
+    let study = generalization::run(&args).unwrap();
+    assert_eq!(study.cases.len(), 2);
+    let log_end = held_out[0].log.t[held_out[0].log.len() - 1];
+    for c in &study.cases {
+        assert!((c.train_until_s - 0.6 * log_end).abs() < 1.0, "{c:?}");
+    }
+    assert!(study.summaries.iter().any(|s| s.group == "zoo pi"));
+    std::fs::write(
+        dir.path().join("zoo.csv"),
+        format!("{header}{rows}leader.csv,road.csv,pi,test\n"),
+    )
+    .unwrap();
+    let err = format!("{:#}", leadpredict::cmd::zoo::read(dir.path(), None).unwrap_err());
+    assert!(err.contains("zoo.csv:4") && err.contains("`split`"), "{err}");
+}
