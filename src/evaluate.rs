@@ -771,7 +771,11 @@ pub fn score(args: &EvaluateArgs) -> anyhow::Result<(EvaluationReport, LeaderLog
 }
 
 /// Writes the thesis-mode free run beside the reference: `t_s,position_m,reference_mps,predicted_mps`.
-fn write_thesis_series(report: &EvaluationReport, log: &LeaderLog, path: &Path) -> anyhow::Result<()> {
+fn write_thesis_series(
+    report: &EvaluationReport,
+    log: &LeaderLog,
+    path: &Path,
+) -> anyhow::Result<()> {
     let Some((t, r, p)) = &report.series else {
         bail!("report has no series to write");
     };

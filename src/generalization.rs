@@ -12,8 +12,8 @@ use serde::Serialize;
 use crate::evaluate::{evaluate_log, LeaderLog};
 use crate::leader_set;
 use crate::predict;
-use crate::road::Road;
 use crate::report::{ensure_dir, write_csv, write_json};
+use crate::road::Road;
 use crate::sysid::stats;
 
 /// Logs count towards the 60-150 s figures only where constant speed is off by this much
@@ -295,7 +295,9 @@ pub fn summaries(predictors: &[String], cases: &[CaseScore]) -> Vec<PredictorSum
         ("zoo".into(), Box::new(|c: &CaseScore| c.source == "zoo")),
         (
             "zoo other designs".into(),
-            Box::new(|c: &CaseScore| c.source == "zoo" && OTHER_DESIGNS.contains(&c.design.as_str())),
+            Box::new(|c: &CaseScore| {
+                c.source == "zoo" && OTHER_DESIGNS.contains(&c.design.as_str())
+            }),
         ),
     ];
     for d in designs {

@@ -91,7 +91,10 @@ fn auto_the_ensemble_names_both_controllers_too() {
         let mut auto = predict::make("auto", road.clone()).unwrap();
         assert_eq!(auto.name(), "auto");
         let f = fraction_right_of(auto.as_mut(), &road, kind, seed);
-        eprintln!("auto on a {kind} leader: right {:.1} % of test time", 100.0 * f);
+        eprintln!(
+            "auto on a {kind} leader: right {:.1} % of test time",
+            100.0 * f
+        );
         assert!(f >= 0.95, "{kind}: {f}");
     }
 }

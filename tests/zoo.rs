@@ -437,6 +437,12 @@ fn the_generalization_study_reads_a_zoo_by_part_and_names_a_bad_index_line() {
         format!("{header}{rows}leader.csv,road.csv,pi,test\n"),
     )
     .unwrap();
-    let err = format!("{:#}", leadpredict::cmd::zoo::read(dir.path(), None).unwrap_err());
-    assert!(err.contains("zoo.csv:4") && err.contains("`split`"), "{err}");
+    let err = format!(
+        "{:#}",
+        leadpredict::cmd::zoo::read(dir.path(), None).unwrap_err()
+    );
+    assert!(
+        err.contains("zoo.csv:4") && err.contains("`split`"),
+        "{err}"
+    );
 }

@@ -345,9 +345,10 @@ pub fn read(dir: &Path, held_out: Option<bool>) -> anyhow::Result<Vec<ZooLog>> {
         .with_context(|| format!("{}: cannot read the zoo index", index.display()))?;
     let header = reader.headers()?.clone();
     let column = |name: &str| {
-        header.iter().position(|h| h == name).ok_or_else(|| {
-            anyhow::anyhow!("{}:1: header lacks column `{name}`", index.display())
-        })
+        header
+            .iter()
+            .position(|h| h == name)
+            .ok_or_else(|| anyhow::anyhow!("{}:1: header lacks column `{name}`", index.display()))
     };
     let (log_c, road_c, design_c, split_c) = (
         column("log")?,

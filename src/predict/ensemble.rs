@@ -182,7 +182,11 @@ fn mix_by_position(
     let n = weights.len();
     let mixed_at = |k: usize, s: f64| {
         (0..N)
-            .filter_map(|c| runs[c].as_ref().map(|r| weights[k][c] * interp(&r.s, &r.v, s)))
+            .filter_map(|c| {
+                runs[c]
+                    .as_ref()
+                    .map(|r| weights[k][c] * interp(&r.s, &r.v, s))
+            })
             .sum::<f64>()
             .max(0.0)
     };
@@ -534,7 +538,11 @@ mod tests {
         // Tolerance: interpolating the runs linearly between their 1 s points (about 20 m
         // apart; f'' 20^2 / 8 is 0.01 m/s).
         for (s, v) in mixed.s.iter().zip(&mixed.v) {
-            assert!((v - (f(*s) + 1.0)).abs() < 0.05, "at {s} m: {v} vs {}", f(*s) + 1.0);
+            assert!(
+                (v - (f(*s) + 1.0)).abs() < 0.05,
+                "at {s} m: {v} vs {}",
+                f(*s) + 1.0
+            );
         }
     }
 
@@ -567,10 +575,16 @@ mod tests {
         // Halfway through the fade half of constant's share has moved, 3:2 to the models.
         let (w, sd) = EnsemblePredictor::mix_at(&mixes, longest + 0.5 * CONSTANT_FADE_S);
         let expect = [0.25, 0.3 + 0.15, 0.0, 0.2 + 0.1];
-        assert!(w.iter().zip(expect).all(|(a, b)| (a - b).abs() < 1e-12), "{w:?}");
+        assert!(
+            w.iter().zip(expect).all(|(a, b)| (a - b).abs() < 1e-12),
+            "{w:?}"
+        );
         assert_eq!(sd, 3.0);
         // After it, only the models.
         let (w, _) = EnsemblePredictor::mix_at(&mixes, longest + 2.0 * CONSTANT_FADE_S);
-        assert!(w[0] == 0.0 && (w[1] - 0.6).abs() < 1e-12 && (w[3] - 0.4).abs() < 1e-12, "{w:?}");
+        assert!(
+            w[0] == 0.0 && (w[1] - 0.6).abs() < 1e-12 && (w[3] - 0.4).abs() < 1e-12,
+            "{w:?}"
+        );
     }
 }

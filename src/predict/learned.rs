@@ -184,7 +184,8 @@ impl LearnedMap {
 
     fn refit(&mut self) {
         let speeds: Vec<f64> = self.rows.iter().map(|r| r.v).collect();
-        let v_set = set_speed_of(&self.rows).unwrap_or_else(|| stats::kernel_mode_of(&speeds, 0.05, 0.2));
+        let v_set =
+            set_speed_of(&self.rows).unwrap_or_else(|| stats::kernel_mode_of(&speeds, 0.05, 0.2));
         let v_lo = speeds.iter().copied().fold(f64::INFINITY, f64::min);
         let v_hi = speeds.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let mut ata = Matrix::zeros();
