@@ -18,8 +18,8 @@
 use super::auto::ControllerChecks;
 use super::switched_greybox::self_check::DuePoints;
 use super::{
-    Estimates, Horizon, LearnedMap, Observation, Predictor, RoadMap, SwitchedArx, SwitchedGreybox,
-    Trajectory,
+    interp, Estimates, Horizon, LearnedMap, Observation, Predictor, RoadMap, SwitchedArx,
+    SwitchedGreybox, Trajectory,
 };
 use crate::control::ControllerKind;
 
@@ -47,6 +47,13 @@ const MIN_EVIDENCE: f64 = 12.0;
 const MIX_POWER: i32 = 4;
 /// Smallest share of the mix a candidate keeps.
 const MIN_SHARE: f64 = 0.1;
+/// The grey box, where the leader shows the look-ahead pattern, is weighed as if its mean squared error were this
+/// fraction of what was scored: another candidate takes over only with clearly smaller errors.
+/// The scores are those of the candidates' past selves, and a thesis predictor keeps learning its
+/// leader (the grey box refits at every new downhill dip), so behind our LACC the learned map
+/// kept half the mix at 60-150 s for ten minutes after training with scores from before the grey
+/// box had learned (compare: fraction of perfect 0.69 against the classifier's 0.72).
+const BELIEF_ERROR_FACTOR: f64 = 0.5;
 
 /// Exponentially forgotten squared errors of every candidate at every scored horizon, with a
 /// long and a short memory.
@@ -99,7 +106,10 @@ impl Scores {
 
     /// Mixing weights at horizon `h` and the mean squared error they imply (the weighted mean of
     /// the candidates' errors, an upper bound of the mix's own).
-    fn mix(&self, h: usize) -> ([f64; N], f64) {
+    /// `believed` is the candidate built for the controller the classifier believes drives the
+    /// leader, where the evidence is decisive: its error counts [`BELIEF_ERROR_FACTOR`] times in the weights (never in the
+    /// comparison with constant speed).
+    fn mix(&self, h: usize, believed: Option<usize>) -> ([f64; N], f64) {
         let mut w = [0.0; N];
         if !self.has_evidence(h) {
             w[0] = 1.0;
@@ -109,7 +119,12 @@ impl Scores {
         let mut total = 0.0;
         for c in 0..N {
             if mse[c] <= mse[0] {
-                w[c] = mse[c].powi(-MIX_POWER);
+                let prior = if Some(c) == believed {
+                    BELIEF_ERROR_FACTOR
+                } else {
+                    1.0
+                };
+                w[c] = (prior * mse[c]).powi(-MIX_POWER);
                 total += w[c];
             }
         }
@@ -129,7 +144,77 @@ impl Scores {
     }
 }
 
+/// Lead time over which constant speed's share fades out past the longest scored horizon [s].
+/// Constant speed's error keeps growing with the lead time (to twice the variance of the
+/// speed, where the leader has forgotten where it was), while a model that follows the road
+/// keeps its error: beyond the horizons scored, the evidence for constant speed runs out, and
+/// a long free run (thesis mode) mixed with it stays near the last measured speed.
+const CONSTANT_FADE_S: f64 = 150.0;
+
+/// `w` at lead time `tau` past the longest scored horizon: constant speed's share falls
+/// linearly to 0 over [`CONSTANT_FADE_S`] and goes to the other candidates in proportion to
+/// theirs; without other candidates constant speed keeps it all.
+fn fade_out_constant(mut w: [f64; N], tau: f64) -> [f64; N] {
+    let others: f64 = w[1..].iter().sum();
+    if others <= 0.0 {
+        return w;
+    }
+    let past = tau - SCORED_HORIZONS_S[H - 1];
+    let keep = (1.0 - past / CONSTANT_FADE_S).clamp(0.0, 1.0);
+    let moved = w[0] * (1.0 - keep);
+    w[0] -= moved;
+    for wc in w[1..].iter_mut() {
+        *wc += moved * *wc / others;
+    }
+    w
+}
+
+/// The candidates' runs mixed where they are on the road: at each step `k` (of `dt`) the mix
+/// takes every run's speed at the mix's own position, weighted by `weights[k]`, and integrates
+/// it (Heun: the speed at the Euler position, then the trapezoid).
+fn mix_by_position(
+    runs: &[Option<Trajectory>; N],
+    weights: &[[f64; N]],
+    t0: f64,
+    s0: f64,
+    dt: f64,
+) -> Trajectory {
+    let n = weights.len();
+    let mixed_at = |k: usize, s: f64| {
+        (0..N)
+            .filter_map(|c| {
+                runs[c]
+                    .as_ref()
+                    .map(|r| weights[k][c] * interp(&r.s, &r.v, s))
+            })
+            .sum::<f64>()
+            .max(0.0)
+    };
+    let mut out = Trajectory {
+        t: (0..n).map(|k| t0 + k as f64 * dt).collect(),
+        s: Vec::with_capacity(n),
+        v: Vec::with_capacity(n),
+        std: None,
+    };
+    if n == 0 {
+        return out;
+    }
+    let (mut s, mut v) = (s0, mixed_at(0, s0));
+    for k in 0..n {
+        out.s.push(s);
+        out.v.push(v);
+        if k + 1 < n {
+            let next = mixed_at(k + 1, s + v * dt);
+            s += 0.5 * (v + next) * dt;
+            v = next;
+        }
+    }
+    out
+}
+
 pub struct EnsemblePredictor {
+    /// `ensemble`, or `auto` where it is the default predictor.
+    name: &'static str,
     cc: Box<dyn Predictor>,
     lacc: SwitchedGreybox,
     learned: LearnedMap,
@@ -145,7 +230,13 @@ pub struct EnsemblePredictor {
 
 impl EnsemblePredictor {
     pub fn new(road: RoadMap) -> Self {
+        Self::named("ensemble", road)
+    }
+
+    /// The ensemble under another predictor name (`auto`).
+    pub fn named(name: &'static str, road: RoadMap) -> Self {
         EnsemblePredictor {
+            name,
             cc: Box::new(SwitchedArx::new(road.clone())),
             lacc: SwitchedGreybox::new(road.clone()),
             learned: LearnedMap::new(road),
@@ -228,7 +319,7 @@ impl EnsemblePredictor {
         }
         if i == H {
             let (w, mse) = mixes[H - 1];
-            return (w, mse.sqrt());
+            return (fade_out_constant(w, tau), mse.sqrt());
         }
         let (a, b) = (SCORED_HORIZONS_S[i - 1], SCORED_HORIZONS_S[i]);
         let x = (tau - a) / (b - a);
@@ -243,7 +334,25 @@ impl EnsemblePredictor {
     /// The mixing weights of every candidate at every scored horizon (constant only without
     /// evidence).
     pub fn weights(&self) -> [[f64; N]; H] {
-        std::array::from_fn(|h| self.scores.mix(h).0)
+        std::array::from_fn(|h| self.scores.mix(h, self.believed_candidate()).0)
+    }
+
+    /// The candidate built for the controller the classifier believes in, where the evidence
+    /// is decisive and that candidate has learned its leader: the grey box where the leader
+    /// coasts into dips before downhills and the grey box has fitted the rule that starts them;
+    /// the switched ARX where the downhills came without dips and it is trained (an untrained
+    /// candidate predicts constant speed, which must not be favoured).
+    fn believed_candidate(&self) -> Option<usize> {
+        let m = self.lacc.model()?;
+        m.coast?;
+        match self.belief? {
+            ControllerKind::Lacc => (m.rule != super::switched_greybox::StartRule::None
+                && self.lacc.is_trained())
+            .then_some(2),
+            ControllerKind::Cc => (m.rule == super::switched_greybox::StartRule::None
+                && self.cc.is_trained())
+            .then_some(1),
+        }
     }
 
     fn classify(&self) -> Option<ControllerKind> {
@@ -253,7 +362,7 @@ impl EnsemblePredictor {
 
 impl Predictor for EnsemblePredictor {
     fn name(&self) -> &'static str {
-        "ensemble"
+        self.name
     }
 
     fn observe(&mut self, obs: &Observation) {
@@ -269,28 +378,33 @@ impl Predictor for EnsemblePredictor {
         self.belief = self.classify();
     }
 
+    /// The candidates are mixed where they are on the road, not at the same time: their free
+    /// runs drift apart in position (by kilometres over a thesis-mode test period), and speeds
+    /// mixed at one time would average one candidate's climb with another's level road. At
+    /// each step the mixed trajectory takes every candidate's speed at the mix's own position.
     fn predict(&self, horizon: &Horizon) -> Trajectory {
         let Some(obs) = self.last else {
             return Trajectory::default();
         };
-        let mixes: [([f64; N], f64); H] = std::array::from_fn(|h| self.scores.mix(h));
+        let believed = self.believed_candidate();
+        let mixes: [([f64; N], f64); H] = std::array::from_fn(|h| self.scores.mix(h, believed));
         let n = horizon.points();
         let at: Vec<([f64; N], f64)> = (0..n)
             .map(|k| Self::mix_at(&mixes, k as f64 * horizon.dt))
             .collect();
         let wanted: [bool; N] = std::array::from_fn(|c| at.iter().any(|(w, _)| w[c] > 0.0));
-        let speeds = self.candidate_speeds(&obs, horizon, wanted);
-        let v: Vec<f64> = at
-            .iter()
-            .enumerate()
-            .map(|(k, (w, _))| {
-                (0..N)
-                    .filter_map(|c| speeds[c].as_ref().map(|v| w[c] * v[k]))
-                    .sum::<f64>()
-                    .max(0.0)
+        let runs: [Option<Trajectory>; N] = std::array::from_fn(|c| {
+            if !wanted[c] {
+                return None;
+            }
+            Some(match self.candidate(c) {
+                None => super::ConstantSpeed::from_observation(&obs, horizon),
+                Some(p) => p.predict(horizon),
             })
-            .collect();
-        let mut out = Trajectory::from_speeds(obs.t, obs.s, horizon.dt, v);
+            .filter(|run| !run.is_empty())
+        });
+        let weights: Vec<[f64; N]> = at.iter().map(|(w, _)| *w).collect();
+        let mut out = mix_by_position(&runs, &weights, obs.t, obs.s, horizon.dt);
         if at.iter().all(|(_, sd)| sd.is_finite()) {
             out.std = Some(at.iter().map(|(_, sd)| *sd).collect());
         }
@@ -338,13 +452,13 @@ mod tests {
     fn the_mix_is_constant_speed_without_evidence_and_never_takes_a_worse_candidate() {
         let mut s = Scores::default();
         // Not enough evidence: constant speed only, and no std.
-        let (w, mse) = s.mix(0);
+        let (w, mse) = s.mix(0, None);
         assert_eq!(w, [1.0, 0.0, 0.0, 0.0]);
         assert!(mse.is_nan());
         // Candidates 1 and 3 better than constant, 2 slightly worse (it would keep a share).
         s.weight[0][0] = MIN_EVIDENCE;
         s.sse[0][0] = [4.0, 3.0, 4.05, 3.0].map(|x| x * MIN_EVIDENCE);
-        let (w, mse) = s.mix(0);
+        let (w, mse) = s.mix(0, None);
         assert_eq!(w[2], 0.0, "{w:?}");
         assert!(w[0] > 0.0 && w[0] < w[1], "{w:?}");
         assert!((w[1] - w[3]).abs() < 1e-12, "{w:?}");
@@ -370,11 +484,11 @@ mod tests {
         // 0.85 m^2/s^2); in the short one the grey box's past weighs e^-2 (0.30 m^2/s^2).
         let long_only = |c: usize| s.sse[0][0][c] / s.weight[0][0];
         assert!(long_only(2) > long_only(3), "{}", long_only(2));
-        let (w, _) = s.mix(0);
+        let (w, _) = s.mix(0, None);
         assert!(w[2] > 0.8 && w[2] > w[3], "{w:?}");
         // Without the short memory's evidence, the long memory decides.
         s.weight[1][0] = 0.0;
-        let (w, _) = s.mix(0);
+        let (w, _) = s.mix(0, None);
         assert!(w[3] > w[2], "{w:?}");
     }
 
@@ -392,10 +506,85 @@ mod tests {
         // Now the error is 0 and grows to the first scored horizon.
         assert_eq!(EnsemblePredictor::mix_at(&mixes, 0.0).1, 0.0);
         assert!((EnsemblePredictor::mix_at(&mixes, 5.0).1 - 1.0).abs() < 1e-12);
-        // Past the longest scored horizon the last mix holds.
+        // Past the longest scored horizon the last mix holds (constant speed alone).
         assert_eq!(
             EnsemblePredictor::mix_at(&mixes, 1e4),
             (mixes[H - 1].0, 2.0)
+        );
+    }
+
+    #[test]
+    fn candidates_are_mixed_at_the_same_place_not_at_the_same_time() {
+        // Two runs that obey one speed law of the road, f(s) and f(s) + 2 m/s: after 1000 s
+        // they are 2 km apart. Mixed half and half, the speed at every place is f(s) + 1.
+        let f = |s: f64| 20.0 + 3.0 * (2.0 * std::f64::consts::PI * s / 3000.0).sin();
+        let run = |offset: f64| {
+            let mut r = Trajectory::default();
+            let mut s = 0.0;
+            // Longer than the mix: a mix ahead of a slower run's end would hold its last speed.
+            for k in 0..=1500 {
+                r.t.push(k as f64);
+                r.s.push(s);
+                r.v.push(f(s) + offset);
+                for _ in 0..10 {
+                    s += (f(s) + offset) * 0.1;
+                }
+            }
+            r
+        };
+        let runs = [None, Some(run(0.0)), Some(run(2.0)), None];
+        let weights = vec![[0.0, 0.5, 0.5, 0.0]; 1001];
+        let mixed = mix_by_position(&runs, &weights, 0.0, 0.0, 1.0);
+        // Tolerance: interpolating the runs linearly between their 1 s points (about 20 m
+        // apart; f'' 20^2 / 8 is 0.01 m/s).
+        for (s, v) in mixed.s.iter().zip(&mixed.v) {
+            assert!(
+                (v - (f(*s) + 1.0)).abs() < 0.05,
+                "at {s} m: {v} vs {}",
+                f(*s) + 1.0
+            );
+        }
+    }
+
+    #[test]
+    fn the_believed_candidate_keeps_the_mix_unless_another_is_clearly_better() {
+        let mut s = Scores::default();
+        s.weight[0][0] = MIN_EVIDENCE;
+        // The grey box (2) scored 1.3 times the learned map's (3) squared error.
+        s.sse[0][0] = [4.0, 4.0, 1.3, 1.0].map(|x| x * MIN_EVIDENCE);
+        let (w, _) = s.mix(0, None);
+        assert!(w[3] > w[2], "{w:?}");
+        let (w, _) = s.mix(0, Some(2));
+        assert!(w[2] > w[3], "{w:?}");
+        // Twice as bad in squared error: the learned map leads again.
+        s.sse[0][0][2] = 2.2 * MIN_EVIDENCE;
+        let (w, _) = s.mix(0, Some(2));
+        assert!(w[3] > w[2], "{w:?}");
+        // Worse than constant speed, a believed candidate stays out.
+        s.sse[0][0][2] = 4.1 * MIN_EVIDENCE;
+        assert_eq!(s.mix(0, Some(2)).0[2], 0.0);
+    }
+
+    #[test]
+    fn constant_speed_fades_out_of_long_free_runs_when_a_model_has_a_share() {
+        let mut mixes = [([0.5, 0.3, 0.0, 0.2], 4.0); H];
+        mixes[H - 1].1 = 9.0;
+        let longest = SCORED_HORIZONS_S[H - 1];
+        // At the longest scored horizon the scored mix holds.
+        assert_eq!(EnsemblePredictor::mix_at(&mixes, longest).0, mixes[H - 1].0);
+        // Halfway through the fade half of constant's share has moved, 3:2 to the models.
+        let (w, sd) = EnsemblePredictor::mix_at(&mixes, longest + 0.5 * CONSTANT_FADE_S);
+        let expect = [0.25, 0.3 + 0.15, 0.0, 0.2 + 0.1];
+        assert!(
+            w.iter().zip(expect).all(|(a, b)| (a - b).abs() < 1e-12),
+            "{w:?}"
+        );
+        assert_eq!(sd, 3.0);
+        // After it, only the models.
+        let (w, _) = EnsemblePredictor::mix_at(&mixes, longest + 2.0 * CONSTANT_FADE_S);
+        assert!(
+            w[0] == 0.0 && (w[1] - 0.6).abs() < 1e-12 && (w[3] - 0.4).abs() < 1e-12,
+            "{w:?}"
         );
     }
 }
