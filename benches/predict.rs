@@ -64,9 +64,9 @@ fn observe_and_predict(c: &mut Criterion) {
         ("switched_arx", ControllerKind::Cc),
         ("switched_greybox", ControllerKind::Lacc),
         ("learned", ControllerKind::Lacc),
-        ("classifier", ControllerKind::Lacc),
-        // `auto` is the ensemble with every candidate.
+        // `auto` (the default) is the classifier; the ensemble runs every candidate.
         ("auto", ControllerKind::Lacc),
+        ("ensemble", ControllerKind::Lacc),
     ] {
         let log = default_leader(&road, leader, 1);
         per_step_summary(name, &road, &log, &horizon);

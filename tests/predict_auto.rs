@@ -85,14 +85,14 @@ fn names_lacc_on_an_lacc_leader() {
 }
 
 #[test]
-fn auto_the_ensemble_names_both_controllers_too() {
+fn the_ensemble_names_both_controllers_too() {
     let road = Arc::new(Road::from_csv(ROAD).expect("long-haul road"));
     for (kind, seed) in [(ControllerKind::Cc, 3), (ControllerKind::Lacc, 4)] {
-        let mut auto = predict::make("auto", road.clone()).unwrap();
-        assert_eq!(auto.name(), "auto");
-        let f = fraction_right_of(auto.as_mut(), &road, kind, seed);
+        let mut ensemble = predict::make("ensemble", road.clone()).unwrap();
+        assert_eq!(ensemble.name(), "ensemble");
+        let f = fraction_right_of(ensemble.as_mut(), &road, kind, seed);
         eprintln!(
-            "auto on a {kind} leader: right {:.1} % of test time",
+            "ensemble on a {kind} leader: right {:.1} % of test time",
             100.0 * f
         );
         assert!(f >= 0.95, "{kind}: {f}");

@@ -1,5 +1,5 @@
-//! `classifier` (the default `auto` until issue 11; `auto` is now the [ensemble]
-//! (super::EnsemblePredictor)): the controller classifier the thesis leaves to future work (section 7.2). It runs the
+//! `auto` (also `classifier`; the [ensemble](super::EnsemblePredictor) generalizes better to
+//! leaders we did not build but is not yet the default): the controller classifier the thesis leaves to future work (section 7.2). It runs the
 //! CC predictor ([`SwitchedArx`]) and the LACC predictor ([`SwitchedGreybox`]) side by side and
 //! answers with the one whose controller it believes drives the leader.
 //!
@@ -37,14 +37,23 @@ pub struct AutoPredictor {
     /// Which of the CC and LACC predictors was checked more accurate.
     checks: ControllerChecks,
     belief: Option<ControllerKind>,
+    name: &'static str,
 }
 
 impl AutoPredictor {
     pub fn new(road: RoadMap) -> Self {
-        Self::with_predictors(
-            Box::new(SwitchedArx::new(road.clone())),
-            SwitchedGreybox::new(road),
-        )
+        Self::named("classifier", road)
+    }
+
+    /// The classifier under another name: `auto` is the classifier (see [`super::make`]).
+    pub fn named(name: &'static str, road: RoadMap) -> Self {
+        AutoPredictor {
+            name,
+            ..Self::with_predictors(
+                Box::new(SwitchedArx::new(road.clone())),
+                SwitchedGreybox::new(road),
+            )
+        }
     }
 
     pub fn with_predictors(cc: Box<dyn Predictor>, lacc: SwitchedGreybox) -> Self {
@@ -53,6 +62,7 @@ impl AutoPredictor {
             lacc,
             checks: ControllerChecks::default(),
             belief: None,
+            name: "classifier",
         }
     }
 
@@ -165,7 +175,7 @@ pub(super) fn believed_estimates(
 
 impl Predictor for AutoPredictor {
     fn name(&self) -> &'static str {
-        "classifier"
+        self.name
     }
 
     fn observe(&mut self, obs: &Observation) {

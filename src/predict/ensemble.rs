@@ -213,7 +213,7 @@ fn mix_by_position(
 }
 
 pub struct EnsemblePredictor {
-    /// `ensemble`, or `auto` where it is the default predictor.
+    /// `ensemble` (or another name given with [`EnsemblePredictor::named`]).
     name: &'static str,
     cc: Box<dyn Predictor>,
     lacc: SwitchedGreybox,
@@ -233,7 +233,7 @@ impl EnsemblePredictor {
         Self::named("ensemble", road)
     }
 
-    /// The ensemble under another predictor name (`auto`).
+    /// The ensemble under another predictor name.
     pub fn named(name: &'static str, road: RoadMap) -> Self {
         EnsemblePredictor {
             name,

@@ -228,8 +228,9 @@ pub fn make(name: &str, road: Arc<Road>) -> Result<Box<dyn Predictor>, String> {
         "learned" => Box::new(LearnedMap::new(road)),
         "switched_arx" => Box::new(SwitchedArx::new(road)),
         "switched_greybox" => Box::new(SwitchedGreybox::new(road)),
-        // `auto` is the online ensemble; the controller classifier alone is `classifier`.
-        "auto" => Box::new(EnsemblePredictor::named("auto", road)),
+        // `auto` is the controller classifier (also `classifier`); `ensemble` generalizes better
+        // but its SUMO followers lost their targets for minutes in hilly20 (README, issue 11).
+        "auto" => Box::new(AutoPredictor::named("auto", road)),
         "ensemble" => Box::new(EnsemblePredictor::new(road)),
         "classifier" => Box::new(AutoPredictor::new(road)),
         _ => {
