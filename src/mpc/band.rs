@@ -13,13 +13,14 @@ use crate::predict::Trajectory;
 
 /// `traj` with its speed changes from `v_now` shrunk by their signal-to-noise weight, positions
 /// integrated again from the first (trapezoid, as `Trajectory::from_speeds`). Unchanged when
-/// `shrink` is 0 or the trajectory carries no band of its length.
-pub(super) fn shrink_towards_constant(traj: &Trajectory, v_now: f64, shrink: f64) -> Trajectory {
+/// `shrink` is 0 or the trajectory carries no band of its length (then returned as it came: the
+/// MPC calls this every solve, for every predictor).
+pub(super) fn shrink_towards_constant(traj: Trajectory, v_now: f64, shrink: f64) -> Trajectory {
     let Some(std) = traj.std.as_ref().filter(|s| s.len() == traj.len()) else {
-        return traj.clone();
+        return traj;
     };
     if shrink <= 0.0 || traj.is_empty() {
-        return traj.clone();
+        return traj;
     }
     let v: Vec<f64> = traj
         .v
@@ -42,12 +43,7 @@ pub(super) fn shrink_towards_constant(traj: &Trajectory, v_now: f64, shrink: f64
         let h = traj.t[k] - traj.t[k - 1];
         s.push(s[k - 1] + 0.5 * (v[k - 1] + v[k]) * h);
     }
-    Trajectory {
-        t: traj.t.clone(),
-        s,
-        v,
-        std: traj.std.clone(),
-    }
+    Trajectory { s, v, ..traj }
 }
 
 #[cfg(test)]
@@ -68,9 +64,9 @@ mod tests {
     fn a_change_inside_its_band_fades_towards_constant_speed_and_one_far_outside_is_kept() {
         // At 40 s the predicted change is -4 m/s. With a 4 m/s band the weight is 1/2; with a
         // 0.4 m/s band 100/101; positions follow the shrunk speeds.
-        let unsure = shrink_towards_constant(&slowdown(4.0), 22.0, 1.0);
+        let unsure = shrink_towards_constant(slowdown(4.0), 22.0, 1.0);
         assert!((unsure.v[40] - 20.0).abs() < 1e-9, "{}", unsure.v[40]);
-        let sure = shrink_towards_constant(&slowdown(0.4), 22.0, 1.0);
+        let sure = shrink_towards_constant(slowdown(0.4), 22.0, 1.0);
         assert!((sure.v[40] - (22.0 - 4.0 * 100.0 / 101.0)).abs() < 1e-9);
         // Shrunk speeds lie between the prediction and constant speed, and the positions
         // integrate them: the unsure leader is farther ahead at the end.
@@ -90,9 +86,9 @@ mod tests {
     fn without_a_band_or_with_shrink_off_the_prediction_is_unchanged() {
         let mut no_band = slowdown(4.0);
         no_band.std = None;
-        assert_eq!(shrink_towards_constant(&no_band, 22.0, 1.0), no_band);
+        assert_eq!(shrink_towards_constant(no_band.clone(), 22.0, 1.0), no_band);
         assert_eq!(
-            shrink_towards_constant(&slowdown(4.0), 22.0, 0.0),
+            shrink_towards_constant(slowdown(4.0), 22.0, 0.0),
             slowdown(4.0)
         );
     }

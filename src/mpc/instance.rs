@@ -31,7 +31,7 @@ impl MpcFollower {
         }
         let seen = self.last_seen?;
         // Where the prediction is unsure its speed changes fade towards constant speed.
-        let traj = shrink_towards_constant(&traj, seen.obs.v.max(0.0), self.config.band_shrink);
+        let traj = shrink_towards_constant(traj, seen.obs.v.max(0.0), self.config.band_shrink);
         let present = input.radar.target_present;
         let len = self.config.leader_length_m;
         let t = input.t;
