@@ -36,6 +36,13 @@ class Slave:
     def real(self, *names):
         return self.fmu.getReal([self.vr[n] for n in names])
 
+    def integer(self, name):
+        return self.fmu.getInteger([self.vr[name]])[0]
+
+    def initialize(self):
+        self.fmu.enterInitializationMode()
+        self.fmu.exitInitializationMode()
+
     def close(self):
         self.fmu.terminate()
         self.fmu.freeInstance()

@@ -27,15 +27,14 @@ import bisect
 import csv
 import json
 import math
-import shutil
 from pathlib import Path
 
 import pytest
 
 libsumo = pytest.importorskip("libsumo", reason="libsumo (eclipse-sumo wheel) is not installed")
 fmpy = pytest.importorskip("fmpy", reason="fmpy is not installed")
-from fmpy import extract, read_model_description  # noqa: E402
-from fmpy.fmi2 import FMU2Slave  # noqa: E402
+
+from fmu_platoon import Slave  # noqa: E402  (after the skips: it imports fmpy)
 
 REPO = Path(__file__).resolve().parents[2]
 SCENARIOS = REPO / "scenarios" / "sumo"
@@ -105,41 +104,6 @@ def shape_stretch():
                 + INTERNAL_LANE_M * junctions)
 
     return at
-
-
-class Slave:
-    def __init__(self, path, name):
-        self.md = read_model_description(str(path))
-        self.dir = extract(str(path))
-        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
-                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
-        self.fmu.instantiate()
-        self.fmu.setupExperiment(startTime=0.0)
-
-    def set(self, **values):
-        for k, v in values.items():
-            if isinstance(v, str):
-                self.fmu.setString([self.vr[k]], [v])
-            elif isinstance(v, bool):
-                self.fmu.setBoolean([self.vr[k]], [v])
-            else:
-                self.fmu.setReal([self.vr[k]], [float(v)])
-
-    def real(self, *names):
-        return self.fmu.getReal([self.vr[n] for n in names])
-
-    def integer(self, name):
-        return self.fmu.getInteger([self.vr[name]])[0]
-
-    def initialize(self):
-        self.fmu.enterInitializationMode()
-        self.fmu.exitInitializationMode()
-
-    def close(self):
-        self.fmu.terminate()
-        self.fmu.freeInstance()
-        shutil.rmtree(self.dir, ignore_errors=True)
 
 
 def run_cosimulation(fmus, workdir):
