@@ -2,7 +2,15 @@
 //!
 //! The VECTO map is given on rows of constant engine speed with torque points that differ per row.
 //! We interpolate linearly in torque within the two neighbouring rows, then linearly in speed.
-//! Torque at or below zero with fuel cut-off (coasting, engine braking) uses no fuel.
+//!
+//! Below zero torque the engine is dragged: at or below its motoring (drag) torque the injection
+//! is cut off and it uses no fuel; between the motoring torque and zero it is partly fuelled, and
+//! the fuel falls linearly from the zero-torque fuel (what overcoming the engine's own friction
+//! costs, 1.3-10 kg/h on this map) to 0 at the motoring torque, as VECTO's own map rows do (each
+//! row starts with a drag point at 0 g/h) and as a Willans line does. The drag torque is the
+//! truck's motoring curve, not the map's drag points, so a coasting truck is at exactly zero
+//! fuel. Without this the fuel jumped from 0 to the zero-torque fuel at torque +0, and every
+//! controller commanding about zero torque was exposed to that jump.
 
 use std::path::Path;
 
@@ -120,12 +128,21 @@ impl FuelMap {
         (f0 + (f1 - f0) * (torque - t0) / (t1 - t0)).max(0.0)
     }
 
-    /// Fuel flow [g/h] at engine speed `rpm` and engine torque `torque` [Nm]. Zero for torque <= 0
-    /// with the engine dragged (fuel cut-off).
-    pub fn fuel_g_per_h(&self, rpm: f64, torque: f64) -> f64 {
-        if torque <= 0.0 {
+    /// Fuel flow [g/h] at engine speed `rpm` and engine torque `torque` [Nm], the engine's
+    /// motoring torque at this speed being `motoring_nm` (negative): zero at or below it (fuel
+    /// cut-off), linear from there to the zero-torque fuel (see the module docs), the map above.
+    pub fn fuel_g_per_h(&self, rpm: f64, torque: f64, motoring_nm: f64) -> f64 {
+        if torque <= motoring_nm || torque <= 0.0 && motoring_nm >= 0.0 {
             return 0.0;
         }
+        if torque < 0.0 {
+            return self.map_g_per_h(rpm, 0.0) * (torque - motoring_nm) / -motoring_nm;
+        }
+        self.map_g_per_h(rpm, torque)
+    }
+
+    /// The map itself at `torque` >= 0.
+    fn map_g_per_h(&self, rpm: f64, torque: f64) -> f64 {
         let r = &self.rows;
         let rpm = rpm.clamp(r[0].rpm, r[r.len() - 1].rpm);
         let i = r.partition_point(|q| q.rpm <= rpm).clamp(1, r.len() - 1);
@@ -143,11 +160,35 @@ mod tests {
         let m = FuelMap::vecto_generic();
         // Documented minimum BSFC about 182.5 g/kWh near 1200 rpm / 1600 Nm.
         let p_kw = 1600.0 * 1200.0 * std::f64::consts::TAU / 60.0 / 1000.0;
-        let bsfc = m.fuel_g_per_h(1200.0, 1600.0) / p_kw;
+        let bsfc = m.fuel_g_per_h(1200.0, 1600.0, -165.0) / p_kw;
         assert!((bsfc - 182.5).abs() < 5.0, "bsfc {bsfc}");
-        assert_eq!(m.fuel_g_per_h(1200.0, -100.0), 0.0);
         // More torque, more fuel.
-        assert!(m.fuel_g_per_h(1000.0, 1500.0) > m.fuel_g_per_h(1000.0, 1000.0));
+        assert!(m.fuel_g_per_h(1000.0, 1500.0, -152.0) > m.fuel_g_per_h(1000.0, 1000.0, -152.0));
+    }
+
+    #[test]
+    fn dragged_engine_fuel_is_continuous_and_zero_at_cut_off() {
+        let m = FuelMap::vecto_generic();
+        for (rpm, drag) in [(600.0, -138.0), (1200.0, -165.0), (1750.0, -240.0)] {
+            // Cut-off at and below the motoring torque.
+            assert_eq!(m.fuel_g_per_h(rpm, drag, drag), 0.0);
+            assert_eq!(m.fuel_g_per_h(rpm, drag - 50.0, drag), 0.0);
+            // Continuous at zero torque and at the motoring torque: a 0.01 Nm step moves the fuel
+            // by no more than the map's steepest slope allows (about 30 g/h per Nm, so < 1 g/h).
+            let at = |t: f64| m.fuel_g_per_h(rpm, t, drag);
+            assert!((at(1e-2) - at(-1e-2)).abs() < 1.0, "{rpm}: {} {}", at(1e-2), at(-1e-2));
+            assert!(at(drag + 1e-2) < 1.0);
+            // Half way between cut-off and zero torque: half the zero-torque fuel.
+            let half = at(0.5 * drag);
+            assert!((half - 0.5 * at(0.0)).abs() < 1e-9 * at(0.0));
+            // Nearly one line through zero torque (a Willans line from the motoring torque):
+            // the dragged slope within 25 % of the map's first slope, which is why the MPC may
+            // price engine drag with the traction's fuel weight (`mpc::qp::problem`).
+            let drag_slope = at(0.0) / -drag;
+            let first_slope = (at(200.0) - at(0.0)) / 200.0;
+            let ratio = drag_slope / first_slope;
+            assert!((0.8..1.25).contains(&ratio), "{rpm}: {drag_slope} vs {first_slope}");
+        }
     }
     #[test]
     fn bad_map_names_line() {

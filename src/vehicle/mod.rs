@@ -156,10 +156,12 @@ impl TruckParams {
             .fold(0.0, f64::max)
     }
 
-    /// Fuel flow [g/s] at speed `v`, gear `g`, engine torque `te`.
+    /// Fuel flow [g/s] at speed `v`, gear `g`, engine torque `te` (zero at or below the coast
+    /// torque, see [`FuelMap::fuel_g_per_h`]).
     pub fn fuel_rate_gps(&self, v: f64, gear: usize, te: f64) -> f64 {
+        let rpm = self.engine_rpm_clamped(v, gear);
         self.fuel_map
-            .fuel_g_per_h(self.engine_rpm_clamped(v, gear), te)
+            .fuel_g_per_h(rpm, te, self.motoring.eval(rpm))
             / 3600.0
     }
 
