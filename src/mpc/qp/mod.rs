@@ -6,16 +6,18 @@
 //!
 //! | slot | variable | unit |
 //! |---|---|---|
-//! | 0 | traction force `Fp_k >= 0` (costs fuel) | kN |
-//! | 1 | retarding force `B_k >= 0`: engine drag first (torque between coast torque and 0 burns no fuel), then retarder and service brake | kN |
+//! | 0 | engine force `Fp_k >= -D_k` (traction; down to the engine drag `D_k` at the motoring torque, fuel cut-off), costs fuel linearly from `-D_k` | kN |
+//! | 1 | brake force `B_k >= 0`: retarder and service brake (no fuel) | kN |
 //! | 2 | speed at the end of the interval `v_{k+1}` | m/s |
 //! | 3 | position error at the end of the interval `z_{k+1} = p_{k+1} - c_{k+1}` | m |
 //! | 4 | slack of the minimum gap at `tau_{k+1}`, `e_{k+1} >= 0` | m |
 //!
 //! `p` is the position relative to now and `c_k` the position that would give exactly the desired
 //! gap to the predicted leader, so the gap is `d_des - z` and the objective carries no large
-//! linear terms (a centred problem converges in fewer interior-point iterations). Engine drag and
-//! brakes are one variable because, for fuel, both just dissipate kinetic energy.
+//! linear terms (a centred problem converges in fewer interior-point iterations). Engine drag is
+//! part of `Fp`, not of `B`, because a dragged engine between its motoring torque and zero is
+//! partly fuelled (`vehicle::fuel_map`): the fuel falls on about the same line as above zero
+//! torque, down to 0 at the drag, so zero torque is not free and only full drag is.
 //!
 //! Units are kN, t, m, s, so the cost is in kJ and the matrix entries stay within a few decades.
 //!
@@ -24,13 +26,10 @@
 //! default the stage form is solved first and clarabel only when that fails or its optimum needs
 //! the minimum-gap slack ([`QpResult::fallback`]).
 //!
-//! Forces below `FORCE_RESOLUTION_KN` (1 N) are reported as zero. When the plan coasts
-//! (`Fp = B = 0`, about a third of the steps on a hilly road) the interior-point optimum leaves
-//! both forces a residual of about 1e-7 kN, so the net force is about `+-1e-4 N` with a sign
-//! that depends on the last digits of the iteration. The truck's fuel map jumps at zero torque
-//! (cut-off at or below it, the zero-torque fuel just above), so without the threshold that sign
-//! decided whether a coasting step burnt fuel, and any change of the formulation (this one, or
-//! another tolerance) moved the closed-loop fuel by tenths of a percent on the same trajectory.
+//! Forces below `FORCE_RESOLUTION_KN` (1 N) are reported as zero: an interior-point optimum
+//! leaves a force at its bound a residual of about 1e-7 kN whose sign depends on the last
+//! digits of the iteration. (The fuel map no longer jumps at zero torque, so the residual no
+//! longer decides whether a step burns fuel; the threshold only keeps the plan's forces clean.)
 //!
 //! Where a solve spends its time (timers around one step at N = 64 on recorded instances):
 //! assembly about 3 %, clarabel's interior-point loop the rest, about 13 iterations of the fast
@@ -317,8 +316,10 @@ impl MpcQp {
         plan.gap.push(og.leader_rear_s[0] - inst.s0);
         for k in 0..n {
             let at = |slot: usize| x.get(nv * k + slot).copied().unwrap_or(0.0);
-            plan.traction_n.push(resolved(at(FP)) * 1000.0);
-            plan.brake_n.push(resolved(at(BR)) * 1000.0);
+            // The plan's retarding force is engine drag (the negative part of Fp) plus brakes.
+            let (fp, br) = (at(FP), at(BR));
+            plan.traction_n.push(resolved(fp.max(0.0)) * 1000.0);
+            plan.brake_n.push(resolved((-fp).max(0.0) + br) * 1000.0);
             plan.v.push(at(V));
             let pos = at(Z) + og.leader_rear_s[k + 1] - inst.s0 - self.settings.desired_gap_m;
             plan.p.push(pos);

@@ -12,14 +12,18 @@
 //! `k_a (r(gbar) (2 vbar v_m - vbar^2) + r'(gbar) vbar^2 (gap_k - gbar_k))`, still linear in the
 //! variables (gap = d_des - z), so a shorter gap lowers the traction the plan needs.
 //!
-//! Inequalities: force limits at the nominal speeds (`max_traction_force`; engine drag in the
-//! gear the shift strategy would pick plus `max_brake_force`), `0 <= v <= v_max`, and the soft
-//! minimum gap `leader_safe_k - s0 - p_k >= d_min - e_k`.
+//! Inequalities: force limits at the nominal speeds, `-D <= Fp <= max_traction_force` with `D`
+//! the engine drag (motoring torque) force in the gear the shift strategy would pick, `0 <= B <=
+//! max_brake_force`, `0 <= v <= v_max`, and the soft minimum gap `leader_safe_k - s0 - p_k >=
+//! d_min - e_k`.
 //!
 //! Cost (every running term weighted by its step length, so a coarse grid approximates the same
 //! integral):
-//! - fuel: traction work `w_fuel h Fp vbar` (linear in `Fp`; the fuel map is close to
-//!   proportional to work at the operating points a truck cruises at);
+//! - fuel: engine work `w_fuel h Fp vbar`, linear in `Fp` from the engine drag `Fp = -D` (fuel
+//!   cut-off) up: the fuel map is close to one line in torque from the motoring torque to the
+//!   loads a truck cruises at (a Willans line; at zero torque it burns the fuel of overcoming its
+//!   own friction, `vehicle::fuel_map`), so holding zero torque instead of coasting on the drag
+//!   costs fuel, and braking beyond the drag (`B`) saves none;
 //! - braking: `w_brake h B vbar` (dissipated work) plus a small quadratic term;
 //! - gap: `w_gap h trust(tau) (gap - d_des)^2 = w_gap h trust z^2`, with the trust in the leader
 //!   prediction `1 / (1 + tau / gap_trust_s)` fading over the horizon;
@@ -192,7 +196,9 @@ pub(super) struct Stage {
     pub(super) const_force: f64,
     pub(super) vbar: f64,
     pub(super) f_max: f64,
-    /// Engine drag plus brakes [kN].
+    /// Engine drag force at the motoring torque [kN, >= 0]: `Fp >= -drag`.
+    pub(super) drag: f64,
+    /// Retarder plus service brake [kN].
     pub(super) b_max: f64,
 }
 
@@ -241,9 +247,8 @@ impl MpcQp {
                     - static_scale * (p.k_r() * cos_a + p.k_g() * sin_a) / 1000.0,
                 vbar,
                 f_max: p.max_traction_force(vbar) / 1000.0,
-                b_max: ((-p.k_e(gear) * p.coast_torque(vbar, gear)).max(0.0)
-                    + p.max_brake_force(vbar))
-                    / 1000.0,
+                drag: (-p.k_e(gear) * p.coast_torque(vbar, gear)).max(0.0) / 1000.0,
+                b_max: p.max_brake_force(vbar) / 1000.0,
             });
             s = s_next;
         }
@@ -382,7 +387,7 @@ impl MpcQp {
             let rows: Vec<(&[(usize, f64)], f64)> = if lay.full {
                 vec![
                     (&[(FP, 1.0)], sg.f_max),
-                    (&[(FP, -1.0)], 0.0),
+                    (&[(FP, -1.0)], sg.drag),
                     (&[(BR, 1.0)], sg.b_max),
                     (&[(BR, -1.0)], 0.0),
                     (&[(E, -1.0)], 0.0),
@@ -393,7 +398,7 @@ impl MpcQp {
             } else {
                 vec![
                     (&[(FP, 1.0)], sg.f_max),
-                    (&[(FP, -1.0)], 0.0),
+                    (&[(FP, -1.0)], sg.drag),
                     (&[(BR, -1.0)], 0.0),
                     gap_row,
                     (&[(V, 1.0)], v_cap),

@@ -5,7 +5,7 @@
 //! previous interval (`w_0` the force applied last), so that the force-rate term is a stage
 //! cost `w_smooth (Fp_k - B_k - w_k)^2 / h`; input of interval k: `(Fp_k, B_k)`. The equalities
 //! of [`super::problem`] are solved for `v_{k+1}` and `z_{k+1}`. Every inequality of the full
-//! problem other than the soft minimum gap is a bound on an input or a state (`0 <= Fp <=
+//! problem other than the soft minimum gap is a bound on an input or a state (`-D <= Fp <=
 //! Fp_max`, `0 <= B <= B_max`, `0 <= v <= v_cap`); the minimum gap is the hard bound
 //! `z <= bound`. As for the fast problem ([`super::fast`]), that optimum is the full one when
 //! no minimum-gap multiplier exceeds `w_slack_lin h` (then `e = 0`).
@@ -113,7 +113,7 @@ impl MpcQp {
             s.q_vec[SV] = -2.0 * wv * og.leader_v[k + 1];
             // Bounds.
             let tau = g.tau[k + 1];
-            s.u_lo = SVector::zeros();
+            s.u_lo = SVector::<f64, 2>::new(-sg.drag, 0.0);
             s.u_hi = SVector::<f64, 2>::new(sg.f_max, sg.b_max);
             s.x_lo[SV] = 0.0;
             s.x_hi[SV] = self.settings.v_max_mps.max(inst.v0 - 2.0 * tau);
