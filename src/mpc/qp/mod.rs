@@ -447,6 +447,38 @@ mod tests {
     }
 
     #[test]
+    fn with_only_fuel_and_brakes_priced_the_plan_coasts_on_the_engine_drag() {
+        // Nothing but fuel and braking cost: every force from zero torque down to the engine
+        // drag burns fuel (less the further down, `vehicle::fuel_map`), braking beyond it
+        // costs brake work. So the optimum is exactly the drag at the motoring torque: not
+        // zero torque (which burns the zero-torque fuel), not the brakes.
+        let weights = MpcWeights {
+            gap: 0.0,
+            smooth: 0.0,
+            terminal_speed: 0.0,
+            terminal_gap: 0.0,
+            regularisation: 1e-9,
+            ..MpcWeights::default()
+        };
+        let mut qp = tiny_qp(weights);
+        let inst = steady_instance();
+        let res = qp.solve(&inst, &flat());
+        assert!(res.status.usable(), "{:?}", res.status);
+        let plan = res.plan.expect("a plan");
+        let p = presets::vecto40t();
+        for (k, (&f, &b)) in plan.traction_n.iter().zip(&plan.brake_n).enumerate() {
+            // The QP's drag is at the nominal speed (V) in the instance's gear at k = 0 and in
+            // the shift strategy's gear after it, the same gear here.
+            let gear = p.shift.initial_gear(&p, V);
+            let drag = -p.k_e(gear) * p.coast_torque(V, gear);
+            // The cost is linear in the forces, so at the 1e-8 tolerance the optimum sits on
+            // its bound to well within the plan's 1 N force resolution.
+            assert_eq!(f, 0.0, "step {k}: traction {f} N");
+            assert!((b - drag).abs() < 1.0, "step {k}: retarding {b} N vs drag {drag} N");
+        }
+    }
+
+    #[test]
     fn non_finite_or_mis_sized_input_is_bad_input_not_a_panic() {
         let road = flat();
         let mut qp = tiny_qp(MpcWeights::default());
