@@ -409,7 +409,7 @@ mod tests {
         assert_eq!(res.status, QpStatus::Solved);
         let plan = res.plan.expect("a plan");
         let resistance = presets::vecto40t().resistance(V, 0.0);
-        // The force-rate term has a curvature of 1 kJ/kN^2 (2 w_smooth / h), so a cost within
+        // The force-rate term has a curvature of at least 1 kJ/kN^2 (2 w_smooth / h), so a cost within
         // the 1e-8 tolerance puts the force within sqrt(1e-8) kN = 0.1 N of the optimum; the
         // regularisation moves it by 2e-9 * 5 kN / 1 kJ/kN^2, about 1e-5 N. Allow 1 N, the
         // force resolution of the plan.

@@ -98,9 +98,15 @@ pub struct MpcWeights {
     /// Quadratic brake force term [kJ / (kN^2 s)], keeps braking spread rather than peaky.
     pub brake_quad: f64,
     /// Gap deviation from the desired gap [kJ / (m^2 s)]: a 10 m error held for a minute costs
-    /// about a third of the fuel of that minute at cruise.
+    /// 1.5 MJ, about a third of the traction work of that minute at 80 km/h. (0.5 until the
+    /// zero-torque fuel was priced: with it the follower chased every predicted wiggle of the
+    /// gap; 0.25 with `smooth` 4 was tuned on long_haul_lacc/cc, see `smooth`.)
     pub gap: f64,
-    /// Net force rate [kJ s / kN^2].
+    /// Net force rate [kJ s / kN^2]. Each new prediction moves the plan a little; a stiff force
+    /// rate keeps the follower from turning every such move into a traction pulse it later
+    /// brakes or drags off (4 against 0.5: long_haul_lacc 0.66 -> 0.83 of the
+    /// perfect-information saving with gap 0.25, every mode's fuel lower; tuned there and on
+    /// long_haul_cc).
     pub smooth: f64,
     /// Tiny quadratic on traction [kJ / (kN^2 s)] for a unique optimum.
     pub regularisation: f64,
@@ -125,8 +131,8 @@ impl Default for MpcWeights {
             fuel: 1.0,
             brake: 0.3,
             brake_quad: 0.05,
-            gap: 0.5,
-            smooth: 0.5,
+            gap: 0.25,
+            smooth: 4.0,
             regularisation: 1e-3,
             slack_lin: 1e5,
             slack_quad: 1e2,
