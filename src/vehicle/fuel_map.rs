@@ -176,7 +176,12 @@ mod tests {
             // Continuous at zero torque and at the motoring torque: a 0.01 Nm step moves the fuel
             // by no more than the map's steepest slope allows (about 30 g/h per Nm, so < 1 g/h).
             let at = |t: f64| m.fuel_g_per_h(rpm, t, drag);
-            assert!((at(1e-2) - at(-1e-2)).abs() < 1.0, "{rpm}: {} {}", at(1e-2), at(-1e-2));
+            assert!(
+                (at(1e-2) - at(-1e-2)).abs() < 1.0,
+                "{rpm}: {} {}",
+                at(1e-2),
+                at(-1e-2)
+            );
             assert!(at(drag + 1e-2) < 1.0);
             // Half way between cut-off and zero torque: half the zero-torque fuel.
             let half = at(0.5 * drag);
@@ -187,7 +192,10 @@ mod tests {
             let drag_slope = at(0.0) / -drag;
             let first_slope = (at(200.0) - at(0.0)) / 200.0;
             let ratio = drag_slope / first_slope;
-            assert!((0.8..1.25).contains(&ratio), "{rpm}: {drag_slope} vs {first_slope}");
+            assert!(
+                (0.8..1.25).contains(&ratio),
+                "{rpm}: {drag_slope} vs {first_slope}"
+            );
         }
     }
     #[test]

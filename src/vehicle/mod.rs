@@ -160,9 +160,7 @@ impl TruckParams {
     /// torque, see [`FuelMap::fuel_g_per_h`]).
     pub fn fuel_rate_gps(&self, v: f64, gear: usize, te: f64) -> f64 {
         let rpm = self.engine_rpm_clamped(v, gear);
-        self.fuel_map
-            .fuel_g_per_h(rpm, te, self.motoring.eval(rpm))
-            / 3600.0
+        self.fuel_map.fuel_g_per_h(rpm, te, self.motoring.eval(rpm)) / 3600.0
     }
 
     /// The analytic steady-state speed of (3.11) at constant engine torque `te` in gear `g` on road

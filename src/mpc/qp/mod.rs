@@ -474,7 +474,10 @@ mod tests {
             // The cost is linear in the forces, so at the 1e-8 tolerance the optimum sits on
             // its bound to well within the plan's 1 N force resolution.
             assert_eq!(f, 0.0, "step {k}: traction {f} N");
-            assert!((b - drag).abs() < 1.0, "step {k}: retarding {b} N vs drag {drag} N");
+            assert!(
+                (b - drag).abs() < 1.0,
+                "step {k}: retarding {b} N vs drag {drag} N"
+            );
         }
     }
 
