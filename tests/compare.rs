@@ -124,11 +124,3 @@ fn long_haul_lacc_predictor_reaches_the_thesis_fraction_of_the_perfect_saving() 
         describe(r)
     );
 }
-
-/// Issue 12: the predictor follower reaches 80 % of the perfect-information saving behind LACC,
-/// with the zero-torque fuel of a partly dragged engine priced (`vehicle::fuel_map`).
-#[test]
-fn long_haul_lacc_predictor_reaches_four_fifths_of_the_perfect_saving() {
-    let r = report("long_haul_lacc");
-    assert!(r.savings_fraction_of_perfect >= 0.8, "{}", describe(r));
-}

@@ -98,15 +98,16 @@ pub struct MpcWeights {
     /// Quadratic brake force term [kJ / (kN^2 s)], keeps braking spread rather than peaky.
     pub brake_quad: f64,
     /// Gap deviation from the desired gap [kJ / (m^2 s)]: a 10 m error held for a minute costs
-    /// 1.5 MJ, about a third of the traction work of that minute at 80 km/h. (0.5 until the
-    /// zero-torque fuel was priced: with it the follower chased every predicted wiggle of the
-    /// gap; 0.25 with `smooth` 4 was tuned on long_haul_lacc/cc, see `smooth`.)
+    /// 3 MJ, about two thirds of the traction work of that minute at 80 km/h. 0.25 gave
+    /// long_haul_lacc 0.83 of the perfect-information saving (with `smooth` 4) but restored the
+    /// gap after a cut-in more slowly, and the stress campaign's seed 10221 (a cut-in, then the
+    /// new leader stopping at 7.6 m/s^2 ahead of a follower that brakes at 3) collided.
     pub gap: f64,
     /// Net force rate [kJ s / kN^2]. Each new prediction moves the plan a little; a stiff force
     /// rate keeps the follower from turning every such move into a traction pulse it later
-    /// brakes or drags off (4 against 0.5: long_haul_lacc 0.66 -> 0.83 of the
-    /// perfect-information saving with gap 0.25, every mode's fuel lower; tuned there and on
-    /// long_haul_cc).
+    /// drags or brakes off (4 against 0.5: long_haul_lacc 0.66 -> 0.80 of the
+    /// perfect-information saving, every mode's fuel lower; tuned there and on long_haul_cc).
+    /// 8 gave 0.83 but also the collision of stress seed 10221 (see `gap`).
     pub smooth: f64,
     /// Tiny quadratic on traction [kJ / (kN^2 s)] for a unique optimum.
     pub regularisation: f64,
@@ -131,7 +132,7 @@ impl Default for MpcWeights {
             fuel: 1.0,
             brake: 0.3,
             brake_quad: 0.05,
-            gap: 0.25,
+            gap: 0.5,
             smooth: 4.0,
             regularisation: 1e-3,
             slack_lin: 1e5,
