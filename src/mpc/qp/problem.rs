@@ -12,14 +12,18 @@
 //! `k_a (r(gbar) (2 vbar v_m - vbar^2) + r'(gbar) vbar^2 (gap_k - gbar_k))`, still linear in the
 //! variables (gap = d_des - z), so a shorter gap lowers the traction the plan needs.
 //!
-//! Inequalities: force limits at the nominal speeds (`max_traction_force`; engine drag in the
-//! gear the shift strategy would pick plus `max_brake_force`), `0 <= v <= v_max`, and the soft
-//! minimum gap `leader_safe_k - s0 - p_k >= d_min - e_k`.
+//! Inequalities: force limits at the nominal speeds, `-D <= Fp <= max_traction_force` with `D`
+//! the engine drag (motoring torque) force in the gear the shift strategy would pick, `0 <= B <=
+//! max_brake_force`, `0 <= v <= v_max`, and the soft minimum gap `leader_safe_k - s0 - p_k >=
+//! d_min - e_k`.
 //!
 //! Cost (every running term weighted by its step length, so a coarse grid approximates the same
 //! integral):
-//! - fuel: traction work `w_fuel h Fp vbar` (linear in `Fp`; the fuel map is close to
-//!   proportional to work at the operating points a truck cruises at);
+//! - fuel: engine work `w_fuel h Fp vbar`, linear in `Fp` from the engine drag `Fp = -D` (fuel
+//!   cut-off) up: the fuel map is close to one line in torque from the motoring torque to the
+//!   loads a truck cruises at (a Willans line; at zero torque it burns the fuel of overcoming its
+//!   own friction, `vehicle::fuel_map`), so holding zero torque instead of coasting on the drag
+//!   costs fuel, and braking beyond the drag (`B`) saves none;
 //! - braking: `w_brake h B vbar` (dissipated work) plus a small quadratic term;
 //! - gap: `w_gap h trust(tau) (gap - d_des)^2 = w_gap h trust z^2`, with the trust in the leader
 //!   prediction `1 / (1 + tau / gap_trust_s)` fading over the horizon;
@@ -94,9 +98,16 @@ pub struct MpcWeights {
     /// Quadratic brake force term [kJ / (kN^2 s)], keeps braking spread rather than peaky.
     pub brake_quad: f64,
     /// Gap deviation from the desired gap [kJ / (m^2 s)]: a 10 m error held for a minute costs
-    /// about a third of the fuel of that minute at cruise.
+    /// 3 MJ, about two thirds of the traction work of that minute at 80 km/h. 0.25 gave
+    /// long_haul_lacc 0.83 of the perfect-information saving (with `smooth` 4) but restored the
+    /// gap after a cut-in more slowly, and the stress campaign's seed 10221 (a cut-in, then the
+    /// new leader stopping at 7.6 m/s^2 ahead of a follower that brakes at 3) collided.
     pub gap: f64,
-    /// Net force rate [kJ s / kN^2].
+    /// Net force rate [kJ s / kN^2]. Each new prediction moves the plan a little; a stiff force
+    /// rate keeps the follower from turning every such move into a traction pulse it later
+    /// drags or brakes off (4 against 0.5: long_haul_lacc 0.66 -> 0.80 of the
+    /// perfect-information saving, every mode's fuel lower; tuned there and on long_haul_cc).
+    /// 8 gave 0.83 but also the collision of stress seed 10221 (see `gap`).
     pub smooth: f64,
     /// Tiny quadratic on traction [kJ / (kN^2 s)] for a unique optimum.
     pub regularisation: f64,
@@ -122,7 +133,7 @@ impl Default for MpcWeights {
             brake: 0.3,
             brake_quad: 0.05,
             gap: 0.5,
-            smooth: 0.5,
+            smooth: 4.0,
             regularisation: 1e-3,
             slack_lin: 1e5,
             slack_quad: 1e2,
@@ -192,7 +203,9 @@ pub(super) struct Stage {
     pub(super) const_force: f64,
     pub(super) vbar: f64,
     pub(super) f_max: f64,
-    /// Engine drag plus brakes [kN].
+    /// Engine drag force at the motoring torque [kN, >= 0]: `Fp >= -drag`.
+    pub(super) drag: f64,
+    /// Retarder plus service brake [kN].
     pub(super) b_max: f64,
 }
 
@@ -241,9 +254,8 @@ impl MpcQp {
                     - static_scale * (p.k_r() * cos_a + p.k_g() * sin_a) / 1000.0,
                 vbar,
                 f_max: p.max_traction_force(vbar) / 1000.0,
-                b_max: ((-p.k_e(gear) * p.coast_torque(vbar, gear)).max(0.0)
-                    + p.max_brake_force(vbar))
-                    / 1000.0,
+                drag: (-p.k_e(gear) * p.coast_torque(vbar, gear)).max(0.0) / 1000.0,
+                b_max: p.max_brake_force(vbar) / 1000.0,
             });
             s = s_next;
         }
@@ -382,7 +394,7 @@ impl MpcQp {
             let rows: Vec<(&[(usize, f64)], f64)> = if lay.full {
                 vec![
                     (&[(FP, 1.0)], sg.f_max),
-                    (&[(FP, -1.0)], 0.0),
+                    (&[(FP, -1.0)], sg.drag),
                     (&[(BR, 1.0)], sg.b_max),
                     (&[(BR, -1.0)], 0.0),
                     (&[(E, -1.0)], 0.0),
@@ -393,7 +405,7 @@ impl MpcQp {
             } else {
                 vec![
                     (&[(FP, 1.0)], sg.f_max),
-                    (&[(FP, -1.0)], 0.0),
+                    (&[(FP, -1.0)], sg.drag),
                     (&[(BR, -1.0)], 0.0),
                     gap_row,
                     (&[(V, 1.0)], v_cap),
