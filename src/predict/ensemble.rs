@@ -169,6 +169,21 @@ fn fade_out_constant(mut w: [f64; N], tau: f64) -> [f64; N] {
     w
 }
 
+/// `w` with the shares of the candidates not trained (which predict constant speed) given to
+/// constant speed: the same prediction within the scored horizons, but past them constant's
+/// share fades out ([`fade_out_constant`]) while an untrained copy of it would keep its share
+/// of a long free run (on most held-out zoo logs the thesis predictors are untrained at the
+/// split and held half of it at the last measured speed).
+fn untrained_to_constant(mut w: [f64; N], trained: [bool; N]) -> [f64; N] {
+    for c in 1..N {
+        if !trained[c] {
+            w[0] += w[c];
+            w[c] = 0.0;
+        }
+    }
+    w
+}
+
 /// The candidates' runs mixed where they are on the road: at each step `k` (of `dt`) the mix
 /// takes every run's speed at the mix's own position, weighted by `weights[k]`, and integrates
 /// it (Heun: the speed at the Euler position, then the trapezoid).
@@ -334,7 +349,15 @@ impl EnsemblePredictor {
     /// The mixing weights of every candidate at every scored horizon (constant only without
     /// evidence).
     pub fn weights(&self) -> [[f64; N]; H] {
-        std::array::from_fn(|h| self.scores.mix(h, self.believed_candidate()).0)
+        let trained = self.trained();
+        std::array::from_fn(|h| {
+            untrained_to_constant(self.scores.mix(h, self.believed_candidate()).0, trained)
+        })
+    }
+
+    /// Which candidates are trained (constant speed always is).
+    fn trained(&self) -> [bool; N] {
+        std::array::from_fn(|c| self.candidate(c).is_none_or(|p| p.is_trained()))
     }
 
     /// The candidate built for the controller the classifier believes in, where the evidence
@@ -387,7 +410,11 @@ impl Predictor for EnsemblePredictor {
             return Trajectory::default();
         };
         let believed = self.believed_candidate();
-        let mixes: [([f64; N], f64); H] = std::array::from_fn(|h| self.scores.mix(h, believed));
+        let trained = self.trained();
+        let mixes: [([f64; N], f64); H] = std::array::from_fn(|h| {
+            let (w, mse) = self.scores.mix(h, believed);
+            (untrained_to_constant(w, trained), mse)
+        });
         let n = horizon.points();
         let at: Vec<([f64; N], f64)> = (0..n)
             .map(|k| Self::mix_at(&mixes, k as f64 * horizon.dt))
