@@ -614,4 +614,24 @@ mod tests {
             "{w:?}"
         );
     }
+
+    #[test]
+    fn an_untrained_candidate_does_not_keep_constant_speeds_share_of_a_long_free_run() {
+        // The CC predictor (1) untrained predicts constant speed and scored like it: its share
+        // is constant speed's, so past the fade only the learned map (3) is left.
+        let w = untrained_to_constant([0.3, 0.3, 0.0, 0.4], [true, false, true, true]);
+        assert!(
+            (w[0] - 0.6).abs() < 1e-12 && w[1] == 0.0 && w[3] == 0.4,
+            "{w:?}"
+        );
+        let far = SCORED_HORIZONS_S[H - 1] + 2.0 * CONSTANT_FADE_S;
+        let faded = fade_out_constant(w, far);
+        assert!(
+            faded[0] == 0.0 && (faded[3] - 1.0).abs() < 1e-12,
+            "{faded:?}"
+        );
+        // Without any trained model, constant speed keeps the whole mix.
+        let w = untrained_to_constant([0.5, 0.5, 0.0, 0.0], [true, false, false, false]);
+        assert_eq!(fade_out_constant(w, far), [1.0, 0.0, 0.0, 0.0]);
+    }
 }
