@@ -94,6 +94,15 @@ impl<const NX: usize, const NU: usize> Point<NX, NU> {
             dx: vec![BoundDuals::zeros(); n],
         }
     }
+
+    /// `n` stages, keeping the capacity (the values are overwritten before they are read).
+    fn resize(&mut self, n: usize) {
+        self.u.resize(n, SVector::zeros());
+        self.x.resize(n, SVector::zeros());
+        self.nu.resize(n, SVector::zeros());
+        self.du.resize(n, BoundDuals::zeros());
+        self.dx.resize(n, BoundDuals::zeros());
+    }
 }
 
 /// How the iteration ended.
@@ -140,11 +149,35 @@ impl<const NX: usize, const NU: usize> Direction<NX, NU> {
             step: Point::zeros(n),
         }
     }
+
+    fn resize(&mut self, n: usize) {
+        self.fu.resize(n, SVector::zeros());
+        self.fx.resize(n, SVector::zeros());
+        self.e.resize(n, SVector::zeros());
+        self.step.resize(n);
+    }
+}
+
+/// What one solve works in, kept between solves so that a solve allocates nothing but its
+/// result (every element is written before it is read).
+struct Work<const NX: usize, const NU: usize> {
+    bounds: Vec<StageBounds<NX, NU>>,
+    pt: Point<NX, NU>,
+    dir: Direction<NX, NU>,
+    dir_aff: Direction<NX, NU>,
+    factors: Vec<Factor<NX, NU>>,
+    res: Residuals<NX, NU>,
+    /// Barrier diagonals per stage.
+    du: Vec<SVector<f64, NU>>,
+    dxd: Vec<SVector<f64, NX>>,
+    /// Per stage the bound sides' residuals of the last Newton right-hand side.
+    sides: Vec<StageSides<NX, NU>>,
 }
 
 /// The interior-point solver.
 pub(super) struct RiccatiIpm<const NX: usize, const NU: usize> {
     settings: IpmSettings,
+    work: Work<NX, NU>,
 }
 
 /// The outcome of a solve.
@@ -215,6 +248,7 @@ impl<const D: usize> Bounds<D> {
 }
 
 /// Per stage: the bounds of `u_k` and of `x_{k+1}`.
+#[derive(Clone, Copy)]
 struct StageBounds<const NX: usize, const NU: usize> {
     u: Bounds<NU>,
     x: Bounds<NX>,
@@ -237,14 +271,57 @@ fn max_step<const D: usize>(v: &SVector<f64, D>, dv: &SVector<f64, D>, mut t: f6
 
 /// One bound side's primal residual `lo - y + s` or `y - hi + s` and complementarity target
 /// `r_c = s z - sigma mu (+ ds_aff dz_aff)`.
+#[derive(Clone, Copy)]
 struct SideResidual<const D: usize> {
     r: SVector<f64, D>,
     rc: SVector<f64, D>,
 }
 
+impl<const D: usize> SideResidual<D> {
+    fn zeros() -> Self {
+        SideResidual {
+            r: SVector::zeros(),
+            rc: SVector::zeros(),
+        }
+    }
+}
+
+/// One stage's four bound sides: `u` lower and upper, `x` lower and upper.
+#[derive(Clone, Copy)]
+struct StageSides<const NX: usize, const NU: usize> {
+    u_lo: SideResidual<NU>,
+    u_hi: SideResidual<NU>,
+    x_lo: SideResidual<NX>,
+    x_hi: SideResidual<NX>,
+}
+
+impl<const NX: usize, const NU: usize> StageSides<NX, NU> {
+    fn zeros() -> Self {
+        StageSides {
+            u_lo: SideResidual::zeros(),
+            u_hi: SideResidual::zeros(),
+            x_lo: SideResidual::zeros(),
+            x_hi: SideResidual::zeros(),
+        }
+    }
+}
+
 impl<const NX: usize, const NU: usize> RiccatiIpm<NX, NU> {
     pub(super) fn new(settings: IpmSettings) -> Self {
-        RiccatiIpm { settings }
+        RiccatiIpm {
+            settings,
+            work: Work {
+                bounds: Vec::new(),
+                pt: Point::zeros(0),
+                dir: Direction::zeros(0),
+                dir_aff: Direction::zeros(0),
+                factors: Vec::new(),
+                res: Residuals::zeros(0),
+                du: Vec::new(),
+                dxd: Vec::new(),
+                sides: Vec::new(),
+            },
+        }
     }
 
     /// Solves the stage-wise QP from `x0`.
@@ -254,32 +331,44 @@ impl<const NX: usize, const NU: usize> RiccatiIpm<NX, NU> {
         st: &[StageData<NX, NU>],
     ) -> IpmResult<NX, NU> {
         let n = st.len();
-        let bounds: Vec<StageBounds<NX, NU>> = st
-            .iter()
-            .map(|s| StageBounds {
-                u: Bounds::new(&s.u_lo, &s.u_hi),
-                x: Bounds::new(&s.x_lo, &s.x_hi),
-            })
-            .collect();
-        let mut pt = Point::zeros(n);
-        let mut dir = Direction::zeros(n);
-        let mut dir_aff = Direction::zeros(n);
-        let mut factors = Vec::with_capacity(n);
+        let Work {
+            bounds,
+            pt,
+            dir,
+            dir_aff,
+            factors,
+            res,
+            du,
+            dxd,
+            sides,
+        } = &mut self.work;
+        bounds.clear();
+        bounds.extend(st.iter().map(|s| StageBounds {
+            u: Bounds::new(&s.u_lo, &s.u_hi),
+            x: Bounds::new(&s.x_lo, &s.x_hi),
+        }));
+        pt.resize(n);
+        dir.resize(n);
+        dir_aff.resize(n);
+        res.resize(n);
+        du.resize(n, SVector::zeros());
+        dxd.resize(n, SVector::zeros());
+        sides.resize(n, StageSides::zeros());
         // Start: the equality-constrained QP with a unit quadratic penalty pulling every bounded
         // variable to its bounds' centre, then slacks and multipliers shifted to be positive
         // (Vandenberghe's start for cone QPs).
         {
-            let du: Vec<_> = bounds.iter().map(|b| b.u.has_lo + b.u.has_hi).collect();
-            let dxd: Vec<_> = bounds.iter().map(|b| b.x.has_lo + b.x.has_hi).collect();
-            for (k, (s, b)) in st.iter().zip(&bounds).enumerate() {
+            for (k, (s, b)) in st.iter().zip(bounds.iter()).enumerate() {
+                du[k] = b.u.has_lo + b.u.has_hi;
+                dxd[k] = b.x.has_lo + b.x.has_hi;
                 dir.fu[k] = s.r_vec - b.u.lo - b.u.hi;
                 dir.fx[k] = s.q_vec - b.x.lo - b.x.hi;
                 dir.e[k] = s.c;
             }
-            if !factorize(st, &du, &dxd, &mut factors) {
+            if !factorize(st, du, dxd, factors) {
                 return fail(IpmStatus::NumericalError, 0, pt);
             }
-            solve_linear(st, &factors, x0, &mut dir);
+            solve_linear(st, factors, x0, dir);
             pt.u.clone_from(&dir.step.u);
             pt.x.clone_from(&dir.step.x);
             pt.nu.clone_from(&dir.step.nu);
@@ -305,51 +394,46 @@ impl<const NX: usize, const NU: usize> RiccatiIpm<NX, NU> {
             .iter()
             .map(|s| s.r_vec.amax().max(s.q_vec.amax()))
             .fold(1.0, f64::max);
-        let mut du = vec![SVector::<f64, NU>::zeros(); n];
-        let mut dxd = vec![SVector::<f64, NX>::zeros(); n];
         for iter in 0..self.settings.max_iter {
-            let res = residuals(st, &bounds, x0, &pt);
-            let gap = complementarity(&pt, None, 0.0);
+            residuals(st, bounds, x0, pt, res);
+            let gap = complementarity(pt, None, 0.0);
             let mu = gap / m;
             if !(mu.is_finite() && res.primal.is_finite() && res.dual.is_finite()) {
                 return fail(IpmStatus::NumericalError, iter, pt);
             }
             if res.primal <= tol * (1.0 + res.primal_scale)
                 && res.dual <= tol * (1.0 + scale_q)
-                && gap <= tol * objective(st, x0, &pt).abs().max(1.0)
+                && gap <= tol * objective(st, x0, pt).abs().max(1.0)
             {
-                return IpmResult {
-                    status: IpmStatus::Solved,
-                    iterations: iter,
-                    point: pt,
-                };
+                return fail(IpmStatus::Solved, iter, pt);
             }
             // Factorise the Newton matrix once for the predictor and the corrector.
             for k in 0..n {
                 du[k] = barrier(&pt.du[k]);
                 dxd[k] = barrier(&pt.dx[k]);
             }
-            if !factorize(st, &du, &dxd, &mut factors) {
+            if !factorize(st, du, dxd, factors) {
                 return fail(IpmStatus::NumericalError, iter, pt);
             }
             // Predictor (affine scaling).
-            newton(st, &bounds, &factors, &pt, &res, None, 0.0, &mut dir_aff);
-            let alpha_aff = step_length(&pt, &dir_aff.step);
-            let gap_aff = complementarity(&pt, Some(&dir_aff.step), alpha_aff);
+            newton(st, bounds, factors, pt, res, None, 0.0, dir_aff, sides);
+            let alpha_aff = step_length(pt, &dir_aff.step);
+            let gap_aff = complementarity(pt, Some(&dir_aff.step), alpha_aff);
             let sigma = (gap_aff / gap).clamp(0.0, 1.0).powi(3);
             // Corrector: centring plus the second-order term of the affine step.
             newton(
                 st,
-                &bounds,
-                &factors,
-                &pt,
-                &res,
+                bounds,
+                factors,
+                pt,
+                res,
                 Some(&dir_aff.step),
                 sigma * mu,
-                &mut dir,
+                dir,
+                sides,
             );
-            let alpha = (STEP_TO_BOUNDARY * step_length(&pt, &dir.step)).min(1.0);
-            apply(&mut pt, &dir.step, alpha);
+            let alpha = (STEP_TO_BOUNDARY * step_length(pt, &dir.step)).min(1.0);
+            apply(pt, &dir.step, alpha);
         }
         fail(IpmStatus::MaxIterations, self.settings.max_iter, pt)
     }
@@ -358,12 +442,12 @@ impl<const NX: usize, const NU: usize> RiccatiIpm<NX, NU> {
 fn fail<const NX: usize, const NU: usize>(
     status: IpmStatus,
     iterations: u32,
-    point: Point<NX, NU>,
+    point: &Point<NX, NU>,
 ) -> IpmResult<NX, NU> {
     IpmResult {
         status,
         iterations,
-        point,
+        point: point.clone(),
     }
 }
 
@@ -396,25 +480,44 @@ struct Residuals<const NX: usize, const NU: usize> {
     dual: f64,
 }
 
+impl<const NX: usize, const NU: usize> Residuals<NX, NU> {
+    fn zeros(n: usize) -> Self {
+        let mut r = Residuals {
+            ru: Vec::new(),
+            rx: Vec::new(),
+            re: Vec::new(),
+            u_lo: Vec::new(),
+            u_hi: Vec::new(),
+            x_lo: Vec::new(),
+            x_hi: Vec::new(),
+            primal: 0.0,
+            primal_scale: 0.0,
+            dual: 0.0,
+        };
+        r.resize(n);
+        r
+    }
+
+    fn resize(&mut self, n: usize) {
+        self.ru.resize(n, SVector::zeros());
+        self.u_lo.resize(n, SVector::zeros());
+        self.u_hi.resize(n, SVector::zeros());
+        for v in [&mut self.rx, &mut self.re, &mut self.x_lo, &mut self.x_hi] {
+            v.resize(n, SVector::zeros());
+        }
+    }
+}
+
 fn residuals<const NX: usize, const NU: usize>(
     st: &[StageData<NX, NU>],
     bounds: &[StageBounds<NX, NU>],
     x0: &SVector<f64, NX>,
     pt: &Point<NX, NU>,
-) -> Residuals<NX, NU> {
-    let n = st.len();
-    let mut r = Residuals {
-        ru: Vec::with_capacity(n),
-        rx: Vec::with_capacity(n),
-        re: Vec::with_capacity(n),
-        u_lo: Vec::with_capacity(n),
-        u_hi: Vec::with_capacity(n),
-        x_lo: Vec::with_capacity(n),
-        x_hi: Vec::with_capacity(n),
-        primal: 0.0,
-        primal_scale: 0.0,
-        dual: 0.0,
-    };
+    r: &mut Residuals<NX, NU>,
+) {
+    r.primal = 0.0;
+    r.primal_scale = 0.0;
+    r.dual = 0.0;
     for (k, (s, b)) in st.iter().zip(bounds).enumerate() {
         let xk = state(x0, pt, k);
         let (u, x, d, e) = (&pt.u[k], &pt.x[k], &pt.du[k], &pt.dx[k]);
@@ -438,15 +541,14 @@ fn residuals<const NX: usize, const NU: usize>(
             .max(x_hi.amax());
         r.primal_scale = r.primal_scale.max(s.c.amax()).max(x.amax()).max(u.amax());
         r.dual = r.dual.max(ru.amax()).max(rx.amax());
-        r.ru.push(ru);
-        r.rx.push(rx);
-        r.re.push(re);
-        r.u_lo.push(u_lo);
-        r.u_hi.push(u_hi);
-        r.x_lo.push(x_lo);
-        r.x_hi.push(x_hi);
+        r.ru[k] = ru;
+        r.rx[k] = rx;
+        r.re[k] = re;
+        r.u_lo[k] = u_lo;
+        r.u_hi[k] = u_hi;
+        r.x_lo[k] = x_lo;
+        r.x_hi[k] = x_hi;
     }
-    r
 }
 
 /// `sum s z` at `pt + t step` (absent bounds contribute 0: their multiplier is 0).
@@ -491,7 +593,8 @@ pub(super) fn objective<const NX: usize, const NU: usize>(
 }
 
 /// Backward Riccati pass for the Hessian part of the Newton matrix with barrier diagonals
-/// `du`, `dx`. False when a stage's input Hessian is not positive definite.
+/// `du`, `dx`. False when a stage's input Hessian is not positive definite. The factors are
+/// in the order computed, stage N - 1 first (see [`factor`]).
 fn factorize<const NX: usize, const NU: usize>(
     st: &[StageData<NX, NU>],
     du: &[SVector<f64, NU>],
@@ -524,8 +627,12 @@ fn factorize<const NX: usize, const NU: usize>(
         });
         p = p_k;
     }
-    out.reverse();
     true
+}
+
+/// Stage k's factor in the output of [`factorize`].
+fn factor<const NX: usize, const NU: usize>(f: &[Factor<NX, NU>], k: usize) -> &Factor<NX, NU> {
+    &f[f.len() - 1 - k]
 }
 
 /// Forward-backward solve of the equality-constrained stage QP with linear terms `fu`, `fx`
@@ -542,12 +649,12 @@ fn solve_linear<const NX: usize, const NU: usize>(
     // forward pass turns it into the multiplier) and the feed-forward (kept in `step.u`).
     let mut p_lin = dir.fx[n - 1];
     for k in (0..n).rev() {
-        let s = &st[k];
+        let (s, fk) = (&st[k], factor(f, k));
         dir.step.nu[k] = p_lin;
-        let pb = f[k].p_next * dir.e[k] + p_lin;
+        let pb = fk.p_next * dir.e[k] + p_lin;
         let ru = dir.fu[k] + s.b.transpose() * pb;
-        dir.step.u[k] = -f[k].ruu.solve(&ru);
-        let mut p_k = s.a.transpose() * pb + f[k].k_gain.transpose() * ru;
+        dir.step.u[k] = -fk.ruu.solve(&ru);
+        let mut p_k = s.a.transpose() * pb + fk.k_gain.transpose() * ru;
         if k > 0 {
             p_k += dir.fx[k - 1];
         }
@@ -556,12 +663,12 @@ fn solve_linear<const NX: usize, const NU: usize>(
     // Forward.
     let mut x = *x_init;
     for k in 0..n {
-        let s = &st[k];
-        let u = f[k].k_gain * x + dir.step.u[k];
+        let (s, fk) = (&st[k], factor(f, k));
+        let u = fk.k_gain * x + dir.step.u[k];
         let x_next = s.a * x + s.b * u + dir.e[k];
         dir.step.u[k] = u;
         dir.step.x[k] = x_next;
-        dir.step.nu[k] = -(f[k].p_next * x_next + dir.step.nu[k]);
+        dir.step.nu[k] = -(fk.p_next * x_next + dir.step.nu[k]);
         x = x_next;
     }
 }
@@ -615,9 +722,8 @@ fn newton<const NX: usize, const NU: usize>(
     affine: Option<&Point<NX, NU>>,
     target: f64,
     dir: &mut Direction<NX, NU>,
+    sides: &mut [StageSides<NX, NU>],
 ) {
-    let n = st.len();
-    let mut sides = Vec::with_capacity(n);
     for (k, b) in bounds.iter().enumerate() {
         let (d, e) = (&pt.du[k], &pt.dx[k]);
         let (ad, ae) = (affine.map(|a| &a.du[k]), affine.map(|a| &a.dx[k]));
@@ -657,13 +763,18 @@ fn newton<const NX: usize, const NU: usize>(
         dir.fu[k] = res.ru[k] + uh - ul;
         dir.fx[k] = res.rx[k] + xh - xl;
         dir.e[k] = -res.re[k];
-        sides.push((ulo, uhi, xlo, xhi));
+        sides[k] = StageSides {
+            u_lo: ulo,
+            u_hi: uhi,
+            x_lo: xlo,
+            x_hi: xhi,
+        };
     }
     solve_linear(st, f, &SVector::zeros(), dir);
     for (k, b) in bounds.iter().enumerate() {
-        let (ulo, uhi, xlo, xhi) = &sides[k];
-        dir.step.du[k] = recover(&pt.du[k], &dir.step.u[k], ulo, uhi, &b.u);
-        dir.step.dx[k] = recover(&pt.dx[k], &dir.step.x[k], xlo, xhi, &b.x);
+        let sd = &sides[k];
+        dir.step.du[k] = recover(&pt.du[k], &dir.step.u[k], &sd.u_lo, &sd.u_hi, &b.u);
+        dir.step.dx[k] = recover(&pt.dx[k], &dir.step.x[k], &sd.x_lo, &sd.x_hi, &b.x);
     }
 }
 
