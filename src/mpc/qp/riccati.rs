@@ -260,13 +260,11 @@ fn barrier<const D: usize>(d: &BoundDuals<D>) -> SVector<f64, D> {
 }
 
 /// The largest step in (0, t] keeping `v + step dv >= 0`.
-fn max_step<const D: usize>(v: &SVector<f64, D>, dv: &SVector<f64, D>, mut t: f64) -> f64 {
-    for i in 0..D {
-        if dv[i] < 0.0 {
-            t = t.min(-v[i] / dv[i]);
-        }
-    }
-    t
+fn max_step<const D: usize>(v: &SVector<f64, D>, dv: &SVector<f64, D>, t: f64) -> f64 {
+    // Iterators, not indices: no bounds checks in the innermost loop of the step.
+    v.iter()
+        .zip(dv.iter())
+        .fold(t, |t, (&v, &dv)| if dv < 0.0 { t.min(-v / dv) } else { t })
 }
 
 /// One bound side's primal residual `lo - y + s` or `y - hi + s` and complementarity target
