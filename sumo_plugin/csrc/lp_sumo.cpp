@@ -200,6 +200,41 @@ int lp_vehicle_follower(const char* veh, double range, int* found, const char** 
     });
 }
 
+int lp_vehicle_state(const char* veh, double* speed, int* route_index, int* on_junction, double* lane_pos,
+                     double* fuel_mg_per_s) {
+    return guarded("Vehicle state", [&] {
+        *speed = api::Vehicle::getSpeed(veh);
+        *route_index = api::Vehicle::getRouteIndex(veh);
+        const std::string road = api::Vehicle::getRoadID(veh);
+        *on_junction = (!road.empty() && road[0] == ':') ? 1 : 0;
+        *lane_pos = api::Vehicle::getLanePosition(veh);
+        *fuel_mg_per_s = api::Vehicle::getFuelConsumption(veh);
+    });
+}
+
+int lp_vehicle_leader_state(const char* veh, double range, int* found, const char** leader, double* gap,
+                            double* min_gap, double* leader_speed) {
+    return guarded("Vehicle.getLeader", [&] {
+        const std::pair<std::string, double> res = api::Vehicle::getLeader(veh, range);
+        *found = res.first.empty() ? 0 : 1;
+        *gap = res.second;
+        if (*found) {
+            *min_gap = api::Vehicle::getMinGap(veh);
+            *leader_speed = api::Vehicle::getSpeed(res.first);
+        }
+        put_string(res.first, leader);
+    });
+}
+
+int lp_vehicle_follower_gap(const char* veh, double range, int* found, double* gap, double* follower_min_gap) {
+    return guarded("Vehicle.getFollower", [&] {
+        const std::pair<std::string, double> res = api::Vehicle::getFollower(veh, range);
+        *found = res.first.empty() ? 0 : 1;
+        *gap = res.second;
+        if (*found) *follower_min_gap = api::Vehicle::getMinGap(res.first);
+    });
+}
+
 int lp_vehicle_set_speed(const char* veh, double speed) {
     return guarded("Vehicle.setSpeed", [&] { api::Vehicle::setSpeed(veh, speed); });
 }

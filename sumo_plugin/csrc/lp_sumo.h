@@ -57,6 +57,16 @@ int lp_vehicle_leader(const char* veh, double range, int* found, const char** le
 /* Follower within `range` m: *found = 0 when none; else its id and the bumper-to-bumper gap minus
  * the follower's minGap, as SUMO's getFollower reports it. */
 int lp_vehicle_follower(const char* veh, double range, int* found, const char** follower, double* gap);
+/* What the co-simulation reads of a controlled vehicle every step, in one call (one vehicle look-up
+ * instead of five): speed [m/s], route index, whether it is on an internal junction lane (road id
+ * starting with ':'), lane position [m], SUMO's fuel rate [mg/s]. */
+int lp_vehicle_state(const char* veh, double* speed, int* route_index, int* on_junction, double* lane_pos,
+                     double* fuel_mg_per_s);
+/* lp_vehicle_leader plus, when found, the ego's minGap and the leader's speed [m/s]. */
+int lp_vehicle_leader_state(const char* veh, double range, int* found, const char** leader, double* gap,
+                            double* min_gap, double* leader_speed);
+/* lp_vehicle_follower without the id, plus, when found, the follower's minGap. */
+int lp_vehicle_follower_gap(const char* veh, double range, int* found, double* gap, double* follower_min_gap);
 int lp_vehicle_set_speed(const char* veh, double speed);
 int lp_vehicle_set_speed_mode(const char* veh, int mode);
 int lp_vehicle_set_lane_change_mode(const char* veh, int mode);

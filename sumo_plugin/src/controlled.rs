@@ -165,7 +165,8 @@ impl Controlled {
         control_period_s: f64,
         new_followers: &mut usize,
     ) -> Result<Reading, SumoError> {
-        let v_sumo = sumo.speed(id)?;
+        let state = sumo.state(id)?;
+        let v_sumo = state.speed_mps;
         if self
             .asked_speed
             .is_some_and(|asked| v_sumo < asked - OVERRIDE_TOL_MPS)
@@ -173,23 +174,20 @@ impl Controlled {
             self.overrides += 1;
         }
         self.truck.v = v_sumo;
-        self.truck.s = self.geometry.position(
-            sumo.route_index(id)?.max(0) as usize,
-            &sumo.road_id(id)?,
-            sumo.lane_position(id)?,
+        self.truck.s = self.geometry.position_on(
+            state.route_index.max(0) as usize,
+            state.on_junction,
+            state.lane_position_m,
         );
-        let fuel_sumo_gps = sumo.fuel_mg_per_s(id)? / 1000.0;
+        let fuel_sumo_gps = state.fuel_mg_per_s / 1000.0;
         self.fuel_sumo_g += fuel_sumo_gps * dt;
 
         // Only a leader within radar range is a target (see `Sumo::leader`).
         let leader = sumo.leader(id, radar_range_m)?;
-        let truth = match &leader {
-            Some(l) => Some((l.gap_m, sumo.speed(&l.id)? - v_sumo)),
-            None => None,
-        };
+        let truth = leader.as_ref().map(|l| (l.gap_m, l.speed_mps - v_sumo));
         // Drafting from the true gaps to the vehicles ahead (truck or car alike) and behind.
         if let Some(d) = self.drafting {
-            let behind = sumo.follower(id, FOLLOWER_RANGE_M)?.map(|f| f.gap_m);
+            let behind = sumo.follower_gap(id, FOLLOWER_RANGE_M)?;
             self.truck
                 .set_gaps(Some(&d), leader.as_ref().map(|l| l.gap_m), behind);
         }

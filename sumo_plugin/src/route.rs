@@ -110,8 +110,13 @@ impl RouteGeometry {
     /// Distance along the route [m] of a vehicle at `lane_pos` on `road_id` with route index `index`
     /// (on an internal junction lane the index is still that of the edge before it).
     pub fn position(&self, index: usize, road_id: &str, lane_pos: f64) -> f64 {
+        self.position_on(index, road_id.starts_with(':'), lane_pos)
+    }
+
+    /// [`RouteGeometry::position`] given whether the road is an internal junction lane.
+    pub fn position_on(&self, index: usize, on_junction: bool, lane_pos: f64) -> f64 {
         let i = index.min(self.offsets.len() - 1);
-        if road_id.starts_with(':') {
+        if on_junction {
             self.offsets[i] + self.lengths[i] + lane_pos
         } else {
             self.offsets[i] + lane_pos

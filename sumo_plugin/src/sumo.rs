@@ -69,6 +69,20 @@ pub struct Leader {
     pub id: String,
     /// Bumper-to-bumper gap [m] (SUMO's getLeader distance plus the ego's minGap).
     pub gap_m: f64,
+    /// Its speed [m/s].
+    pub speed_mps: f64,
+}
+
+/// What the co-simulation reads of a controlled vehicle every step ([`Sumo::state`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VehicleState {
+    pub speed_mps: f64,
+    pub route_index: i32,
+    /// On an internal junction lane (SUMO's road id starts with ':').
+    pub on_junction: bool,
+    pub lane_position_m: f64,
+    /// SUMO's emission-model fuel rate [mg/s].
+    pub fuel_mg_per_s: f64,
 }
 
 /// SUMO's installation directory found at build time.
@@ -247,15 +261,73 @@ impl Sumo {
         Ok(unsafe { owned_list(out, n) })
     }
 
-    /// The vehicle ahead within `range_m`, with the bumper-to-bumper gap. SUMO's `getLeader` may
-    /// return one farther than the distance asked for (it looks to the end of the lanes it
-    /// scans); that one is not within range and is not returned.
+    /// Speed, route position and fuel rate of `veh` in one call: the per-step reads of a
+    /// controlled truck, one vehicle look-up in SUMO and no strings copied (the road id is only
+    /// needed for whether it is a junction's).
+    pub fn state(&self, veh: &str) -> Result<VehicleState> {
+        let id = c(veh)?;
+        let (mut speed, mut index, mut junction, mut pos, mut fuel) = (0.0, 0, 0, 0.0, 0.0);
+        // SAFETY: valid C string and out pointers.
+        check(unsafe {
+            ffi::lp_vehicle_state(
+                id.as_ptr(),
+                &mut speed,
+                &mut index,
+                &mut junction,
+                &mut pos,
+                &mut fuel,
+            )
+        })?;
+        Ok(VehicleState {
+            speed_mps: speed,
+            route_index: index,
+            on_junction: junction != 0,
+            lane_position_m: pos,
+            fuel_mg_per_s: fuel,
+        })
+    }
+
+    /// The vehicle ahead within `range_m`, with the bumper-to-bumper gap and its speed (one call).
+    /// SUMO's `getLeader` may return one farther than the distance asked for (it looks to the
+    /// end of the lanes it scans); that one is not within range and is not returned.
     pub fn leader(&self, veh: &str, range_m: f64) -> Result<Option<Leader>> {
-        let Some((leader, gap)) = self.neighbour(veh, range_m, ffi::lp_vehicle_leader)? else {
+        let id = c(veh)?;
+        let (mut found, mut out, mut gap) = (0, std::ptr::null(), 0.0);
+        let (mut min_gap, mut speed) = (0.0, 0.0);
+        // SAFETY: valid pointers; `out` points into the shim's buffer on success.
+        check(unsafe {
+            ffi::lp_vehicle_leader_state(
+                id.as_ptr(),
+                range_m,
+                &mut found,
+                &mut out,
+                &mut gap,
+                &mut min_gap,
+                &mut speed,
+            )
+        })?;
+        if found == 0 {
             return Ok(None);
-        };
-        let gap_m = gap + self.min_gap(veh)?;
-        Ok((gap_m <= range_m).then_some(Leader { id: leader, gap_m }))
+        }
+        let gap_m = gap + min_gap;
+        Ok((gap_m <= range_m).then(|| Leader {
+            id: unsafe { owned(out) },
+            gap_m,
+            speed_mps: speed,
+        }))
+    }
+
+    /// The bumper-to-bumper gap to the vehicle behind within `range_m` (SUMO's getFollower
+    /// distance plus the follower's minGap), in one call and without its id.
+    pub fn follower_gap(&self, veh: &str, range_m: f64) -> Result<Option<f64>> {
+        let id = c(veh)?;
+        let (mut found, mut gap, mut min_gap) = (0, 0.0, 0.0);
+        // SAFETY: valid C string and out pointers.
+        check(unsafe {
+            ffi::lp_vehicle_follower_gap(id.as_ptr(), range_m, &mut found, &mut gap, &mut min_gap)
+        })?;
+        let gap_m = gap + min_gap;
+        Ok((found != 0 && (0.0..=range_m).contains(&gap_m)).then_some(gap_m))
     }
 
     /// The vehicle behind within `range_m`, with the bumper-to-bumper gap (SUMO's getFollower
@@ -265,9 +337,11 @@ impl Sumo {
             return Ok(None);
         };
         let gap_m = gap + self.min_gap(&follower)?;
+        let speed_mps = self.speed(&follower)?;
         Ok((0.0..=range_m).contains(&gap_m).then_some(Leader {
             id: follower,
             gap_m,
+            speed_mps,
         }))
     }
 
