@@ -92,7 +92,9 @@ pub(crate) struct Controlled {
     pub report: Option<StepReport>,
     fuel_sumo_g: f64,
     overrides: u32,
-    /// CPU time spent in this truck's controller and model [s].
+    /// CPU time spent in this truck's deferred QP solves [s] (the runner counts the CPU of
+    /// [`Controlled::advance`] per parallel section, not per truck: a thread-CPU clock read is a
+    /// system call, about 1-2 us here, against a truck step of tens of us).
     pub busy_s: f64,
     /// The part of `busy_s` run while SUMO stepped [s].
     pub deferred_s: f64,
@@ -235,12 +237,12 @@ impl Controlled {
         let Some(StepInput { t, radar, gps }) = self.step_input.take() else {
             return;
         };
-        let started = thread_cpu_s();
         if t + CONTROL_TIME_SLACK_S >= self.next_control_t {
             self.next_control_t += control_period_s;
             let input = FollowerInput { t, gps, radar };
             let solves_before = self.mpc().map(RetargetingMpc::solves);
-            let cpu_before = thread_cpu_s();
+            // Only an MPC follower's control step may solve; only its CPU is asked for.
+            let cpu_before = solves_before.map_or(0.0, |_| thread_cpu_s());
             self.cmd = self
                 .brain
                 .command(&input, &self.truck, &self.road, control_period_s);
@@ -253,7 +255,6 @@ impl Controlled {
             }
         }
         self.report = Some(self.truck.step(&self.road, &self.cmd, dt));
-        self.busy_s += thread_cpu_s() - started;
     }
 
     pub fn has_pending_solve(&self) -> bool {

@@ -266,7 +266,8 @@ struct Run<'a> {
     new_followers: usize,
     solve_times_ms: Vec<f64>,
     solve_step_cpu_ms: Vec<f64>,
-    /// Controller CPU of the trucks that left, and its part run while SUMO stepped [s].
+    /// Controller CPU (the trucks' steps, and the deferred solves of the trucks that left), and
+    /// the part run while SUMO stepped [s].
     busy_s: f64,
     deferred_s: f64,
     trace: Option<csv::Writer<std::fs::File>>,
@@ -383,9 +384,16 @@ impl<'a> Run<'a> {
         let controllers_started = Instant::now();
         self.timing.sumo_io_s += (controllers_started - io_started).as_secs_f64();
         self.timing.sumo_io_cpu_s += thread_cpu_s() - io_cpu;
-        self.active
+        // The CPU of each worker's share, read once per share rather than once per truck.
+        self.busy_s += self
+            .active
             .par_iter_mut()
-            .for_each(|(_, c)| c.advance(period, dt));
+            .fold(thread_cpu_s, |start, (_, c)| {
+                c.advance(period, dt);
+                start
+            })
+            .map(|start| thread_cpu_s() - start)
+            .sum::<f64>();
         let (push_started, push_cpu) = (Instant::now(), thread_cpu_s());
         self.timing.controllers_s += (push_started - controllers_started).as_secs_f64();
         self.timing.truck_steps += self.active.len() as u64;
