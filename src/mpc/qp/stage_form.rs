@@ -261,6 +261,26 @@ mod tests {
         );
     }
 
+    #[test]
+    fn a_solver_reused_from_instance_to_instance_solves_each_as_a_fresh_one() {
+        // The interior point keeps its work vectors between solves; each solve must overwrite
+        // whatever it reads, so the plans of one solver that has solved the instances before
+        // are those of a new solver per instance, to the last digit. The instances are taken in
+        // reverse so that every solve follows a different one than in the closed loop.
+        let road = two_hills();
+        let instances = recorded_instances(&road);
+        let cfg = MpcConfig::default();
+        let p = presets::vecto40t();
+        let mut reused = MpcQp::new(cfg.grid(), cfg.qp_settings(), p.clone());
+        for (i, inst) in instances.iter().enumerate().rev() {
+            let mut fresh = MpcQp::new(cfg.grid(), cfg.qp_settings(), p.clone());
+            let (a, b) = (reused.solve(inst, &road), fresh.solve(inst, &road));
+            assert_eq!(a.status, b.status, "instance {i}");
+            assert_eq!(a.iterations, b.iterations, "instance {i}");
+            assert_eq!(a.plan, b.plan, "instance {i}");
+        }
+    }
+
     /// The instance solved by the default path and by clarabel's full problem alone.
     fn default_and_clarabel(v0: f64, v_lead: f64, slack: f64) -> (QpResult, QpResult) {
         let (grid, settings, inst) = closing_in(v0, v_lead, slack);
