@@ -3,7 +3,9 @@
 //! of the `mpc` benchmark (every solve of the plain formulation's closed loop on the hilly road,
 //! behind the CC leader as the benchmark, or behind an LACC leader as a second set); `solve`
 //! solves every instance once with the default MPC configuration and writes, per instance, the
-//! iterations and the first planned forces, so that two builds can be compared digit by digit.
+//! iterations and the first planned forces, so that two builds can be compared digit by digit;
+//! `check` compares the stage-wise optimum with clarabel's full problem solved to 1e-8 on every
+//! instance (as the benchmark does).
 //!
 //! ```sh
 //! cargo run --release --example mpc_steps -- record cc target/mpc_cc.json
@@ -14,7 +16,7 @@
 use std::io::Write;
 use std::sync::Arc;
 
-use leadpredict::control::{CruiseControl, LookAheadCruiseControl, SetSpeeds, TargetController};
+use leadpredict::control::{LookAheadCruiseControl, SetSpeeds};
 use leadpredict::mpc::{MpcConfig, MpcFollower, MpcQp, QpInstance};
 use leadpredict::predict::PerfectInformation;
 use leadpredict::road::Road;
@@ -32,12 +34,14 @@ fn record(leader: &str, out: &str) {
         duration_s: 1200.0,
         distance_m: road.length() - 500.0,
     };
-    let mut controller: Box<dyn TargetController> = match leader {
-        "cc" => Box::new(CruiseControl::new(SetSpeeds::default())),
-        "lacc" => Box::new(LookAheadCruiseControl::new(SetSpeeds::default())),
+    let lead = match leader {
+        "cc" => hills::cc_leader(&road, &clock),
+        "lacc" => {
+            let mut lacc = LookAheadCruiseControl::new(SetSpeeds::default());
+            hills::leader_run(&road, &mut lacc, &clock)
+        }
         other => panic!("leader {other}: cc or lacc"),
     };
-    let lead = hills::leader_run(&road, controller.as_mut(), &clock);
     // As the benchmark: the plain formulation's closed loop gives the instances.
     let cfg = MpcConfig::full_resolution();
     let predictor = Box::new(PerfectInformation::new(Arc::new(lead.truth())));
@@ -93,13 +97,47 @@ fn solve(input: &str, out: &str) {
     );
 }
 
+fn check(input: &str) {
+    let text = std::fs::read_to_string(input).expect("readable");
+    let instances: Vec<QpInstance> = serde_json::from_str(&text).expect("instances");
+    let road: Road = hills::hilly_road();
+    let reference = MpcConfig {
+        tolerance: 1e-8,
+        refine_kkt: true,
+        ..MpcConfig::default()
+    };
+    let mut qp = MpcQp::new(
+        reference.grid(),
+        reference.qp_settings(),
+        presets::vecto40t(),
+    );
+    let (mut obj, mut con, mut unchecked) = (0.0f64, 0.0f64, 0usize);
+    for inst in &instances {
+        match qp.cross_check(inst, &road) {
+            Some(c) => {
+                obj = obj.max(c.objective_rel);
+                con = con.max(c.constraint);
+            }
+            None => unchecked += 1,
+        }
+    }
+    eprintln!(
+        "{} instances: worst objective {obj:.2e} relative, worst constraint {con:.2e}, \
+         {unchecked} left to clarabel",
+        instances.len()
+    );
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     match args.iter().map(String::as_str).collect::<Vec<_>>()[..] {
         ["record", leader, out] => record(leader, out),
         ["solve", input, out] => solve(input, out),
+        ["check", input] => check(input),
         _ => {
-            eprintln!("usage: mpc_steps record cc|lacc OUT.json | solve IN.json OUT.csv");
+            eprintln!(
+                "usage: mpc_steps record cc|lacc OUT.json | solve IN.json OUT.csv | check IN.json"
+            );
             std::process::exit(2);
         }
     }
