@@ -59,8 +59,11 @@ fn record(leader: &str, out: &str) {
         &clock,
     );
     let instances = mpc.take_instances();
-    std::fs::write(out, serde_json::to_string(&instances).expect("serialisable"))
-        .expect("writable");
+    std::fs::write(
+        out,
+        serde_json::to_string(&instances).expect("serialisable"),
+    )
+    .expect("writable");
     eprintln!("{} instances to {out}", instances.len());
 }
 
@@ -77,12 +80,9 @@ fn solve(input: &str, out: &str) {
         let r = qp.solve(inst, &road);
         iterations += u64::from(r.iterations);
         fallbacks += usize::from(r.fallback);
-        let (fp, br, v1) = r
-            .plan
-            .as_ref()
-            .map_or((f64::NAN, f64::NAN, f64::NAN), |p| {
-                (p.traction_n[0], p.brake_n[0], p.v[1])
-            });
+        let (fp, br, v1) = r.plan.as_ref().map_or((f64::NAN, f64::NAN, f64::NAN), |p| {
+            (p.traction_n[0], p.brake_n[0], p.v[1])
+        });
         writeln!(
             f,
             "{k},{:?},{},{},{fp:e},{br:e},{v1:e}",

@@ -31,8 +31,9 @@ pub(super) type FollowerStage = StageData<3, 2>;
 pub(super) type FollowerIpm = RiccatiIpm<3, 2>;
 
 /// Residual duality gap, relative to the objective, at which the stage-wise solve stops: ten
-/// times below the 1e-6 by which its optimum may differ from clarabel's (on the recorded
-/// instances of the tests the worst objective is 7.8e-8 from clarabel's at 1e-8). At 1e-8 every
+/// times below the 1e-6 by which its optimum may differ from clarabel's (worst objective 7.8e-8,
+/// 8.7e-8 and 1.6e-7 relative to clarabel's full problem solved to 1e-8 on the test's instances
+/// and on the two sets of `examples/mpc_steps.rs`, behind CC and LACC). At 1e-8 every
 /// solve took half an iteration more (12.58 against 12.09 on the benchmark's instances, 3.4 %
 /// of the step) and the closed-loop fuel moved by at most 0.025 % (long_haul_cc).
 pub(super) const STAGEWISE_TOLERANCE: f64 = 1e-7;
