@@ -660,8 +660,8 @@ fn solve_linear<const NX: usize, const NU: usize>(
     }
     // Forward.
     let mut x = *x_init;
-    for k in 0..n {
-        let (s, fk) = (&st[k], factor(f, k));
+    for (k, s) in st.iter().enumerate() {
+        let fk = factor(f, k);
         let u = fk.k_gain * x + dir.step.u[k];
         let x_next = s.a * x + s.b * u + dir.e[k];
         dir.step.u[k] = u;
