@@ -92,7 +92,9 @@ pub(crate) struct Controlled {
     pub report: Option<StepReport>,
     fuel_sumo_g: f64,
     overrides: u32,
-    /// CPU time spent in this truck's controller and model [s].
+    /// CPU time spent in this truck's deferred QP solves [s] (the runner counts the CPU of
+    /// [`Controlled::advance`] per parallel section, not per truck: a thread-CPU clock read is a
+    /// system call, about 1-2 us here, against a truck step of tens of us).
     pub busy_s: f64,
     /// The part of `busy_s` run while SUMO stepped [s].
     pub deferred_s: f64,
@@ -165,7 +167,8 @@ impl Controlled {
         control_period_s: f64,
         new_followers: &mut usize,
     ) -> Result<Reading, SumoError> {
-        let v_sumo = sumo.speed(id)?;
+        let state = sumo.state(id)?;
+        let v_sumo = state.speed_mps;
         if self
             .asked_speed
             .is_some_and(|asked| v_sumo < asked - OVERRIDE_TOL_MPS)
@@ -173,23 +176,20 @@ impl Controlled {
             self.overrides += 1;
         }
         self.truck.v = v_sumo;
-        self.truck.s = self.geometry.position(
-            sumo.route_index(id)?.max(0) as usize,
-            &sumo.road_id(id)?,
-            sumo.lane_position(id)?,
+        self.truck.s = self.geometry.position_on(
+            state.route_index.max(0) as usize,
+            state.on_junction,
+            state.lane_position_m,
         );
-        let fuel_sumo_gps = sumo.fuel_mg_per_s(id)? / 1000.0;
+        let fuel_sumo_gps = state.fuel_mg_per_s / 1000.0;
         self.fuel_sumo_g += fuel_sumo_gps * dt;
 
         // Only a leader within radar range is a target (see `Sumo::leader`).
         let leader = sumo.leader(id, radar_range_m)?;
-        let truth = match &leader {
-            Some(l) => Some((l.gap_m, sumo.speed(&l.id)? - v_sumo)),
-            None => None,
-        };
+        let truth = leader.as_ref().map(|l| (l.gap_m, l.speed_mps - v_sumo));
         // Drafting from the true gaps to the vehicles ahead (truck or car alike) and behind.
         if let Some(d) = self.drafting {
-            let behind = sumo.follower(id, FOLLOWER_RANGE_M)?.map(|f| f.gap_m);
+            let behind = sumo.follower_gap(id, FOLLOWER_RANGE_M)?;
             self.truck
                 .set_gaps(Some(&d), leader.as_ref().map(|l| l.gap_m), behind);
         }
@@ -237,12 +237,12 @@ impl Controlled {
         let Some(StepInput { t, radar, gps }) = self.step_input.take() else {
             return;
         };
-        let started = thread_cpu_s();
         if t + CONTROL_TIME_SLACK_S >= self.next_control_t {
             self.next_control_t += control_period_s;
             let input = FollowerInput { t, gps, radar };
             let solves_before = self.mpc().map(RetargetingMpc::solves);
-            let cpu_before = thread_cpu_s();
+            // Only an MPC follower's control step may solve; only its CPU is asked for.
+            let cpu_before = solves_before.map_or(0.0, |_| thread_cpu_s());
             self.cmd = self
                 .brain
                 .command(&input, &self.truck, &self.road, control_period_s);
@@ -255,7 +255,6 @@ impl Controlled {
             }
         }
         self.report = Some(self.truck.step(&self.road, &self.cmd, dt));
-        self.busy_s += thread_cpu_s() - started;
     }
 
     pub fn has_pending_solve(&self) -> bool {

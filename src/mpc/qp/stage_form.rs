@@ -30,11 +30,13 @@ const UB: usize = 1;
 pub(super) type FollowerStage = StageData<3, 2>;
 pub(super) type FollowerIpm = RiccatiIpm<3, 2>;
 
-/// Residual duality gap, relative to the objective, at which the stage-wise solve stops: far
-/// below the 1e-6 by which its optimum may differ from clarabel's (each interior-point
-/// iteration near the optimum gains more than a digit, so the tighter stop costs about one
-/// iteration).
-pub(super) const STAGEWISE_TOLERANCE: f64 = 1e-8;
+/// Residual duality gap, relative to the objective, at which the stage-wise solve stops: ten
+/// times below the 1e-6 by which its optimum may differ from clarabel's (worst objective 7.8e-8,
+/// 8.7e-8 and 1.6e-7 relative to clarabel's full problem solved to 1e-8 on the test's instances
+/// and on the two sets of `examples/mpc_steps.rs`, behind CC and LACC). At 1e-8 every
+/// solve took half an iteration more (12.58 against 12.09 on the benchmark's instances, 3.4 %
+/// of the step) and the closed-loop fuel moved by at most 0.025 % (long_haul_cc).
+pub(super) const STAGEWISE_TOLERANCE: f64 = 1e-7;
 
 pub(super) fn new_ipm(max_iter: u32) -> FollowerIpm {
     RiccatiIpm::new(IpmSettings {
@@ -259,6 +261,26 @@ mod tests {
             worst.0,
             worst.1
         );
+    }
+
+    #[test]
+    fn a_solver_reused_from_instance_to_instance_solves_each_as_a_fresh_one() {
+        // The interior point keeps its work vectors between solves; each solve must overwrite
+        // whatever it reads, so the plans of one solver that has solved the instances before
+        // are those of a new solver per instance, to the last digit. The instances are taken in
+        // reverse so that every solve follows a different one than in the closed loop.
+        let road = two_hills();
+        let instances = recorded_instances(&road);
+        let cfg = MpcConfig::default();
+        let p = presets::vecto40t();
+        let mut reused = MpcQp::new(cfg.grid(), cfg.qp_settings(), p.clone());
+        for (i, inst) in instances.iter().enumerate().rev() {
+            let mut fresh = MpcQp::new(cfg.grid(), cfg.qp_settings(), p.clone());
+            let (a, b) = (reused.solve(inst, &road), fresh.solve(inst, &road));
+            assert_eq!(a.status, b.status, "instance {i}");
+            assert_eq!(a.iterations, b.iterations, "instance {i}");
+            assert_eq!(a.plan, b.plan, "instance {i}");
+        }
     }
 
     /// The instance solved by the default path and by clarabel's full problem alone.
