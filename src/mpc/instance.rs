@@ -6,6 +6,7 @@ use crate::predict::Trajectory;
 use crate::vehicle::Truck;
 
 use super::band::shrink_towards_constant;
+use super::drivable::cap_to_truck_reach;
 use super::plan::sample_trajectory;
 use super::qp::QpInstance;
 use super::safety::LEADER_BRAKING_MPS2;
@@ -32,6 +33,9 @@ impl MpcFollower {
         let seen = self.last_seen?;
         // Where the prediction is unsure its speed changes fade towards constant speed.
         let traj = shrink_towards_constant(traj, seen.obs.v.max(0.0), self.config.band_shrink);
+        // No faster than a truck like this one can drive (a promise of a leader running away
+        // up a climb buys a run-up: module `drivable`).
+        let traj = cap_to_truck_reach(traj, &self.leader_model, &self.road);
         let present = input.radar.target_present;
         let len = self.config.leader_length_m;
         let t = input.t;

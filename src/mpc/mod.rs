@@ -30,6 +30,7 @@
 
 mod band;
 mod config;
+mod drivable;
 mod instance;
 mod plan;
 pub mod qp;

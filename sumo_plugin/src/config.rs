@@ -39,6 +39,8 @@ use leadpredict::vehicle::{presets, TruckParams};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use crate::solve_phase::SolvePhases;
+
 #[derive(Debug, Error)]
 pub enum ConfigError {
     // `error`, not `source`: the message already says it, and a source would print it twice.
@@ -329,6 +331,10 @@ pub struct Config {
     /// real leader and follower gaps, also in the MPC's prediction model; false: constant drag.
     #[serde(default = "default_drafting")]
     pub drafting: bool,
+    /// How the MPC followers' regular QP solves are put on the control steps of a solve
+    /// interval: `round_robin` (default), `off` or `random` (crate::solve_phase).
+    #[serde(default)]
+    pub solve_phases: SolvePhases,
     /// Controlled vehicle types by SUMO vType id.
     pub types: BTreeMap<String, TypeControl>,
     /// Per controlled type: its truck preset and mass (default: `truck` and the preset's mass).

@@ -12,6 +12,7 @@ use leadpredict::units;
 use leadpredict::vehicle::{Command, Drafting, StepReport, Truck};
 
 use crate::route::RouteGeometry;
+use crate::solve_phase::SolvePhases;
 use crate::summary::{thread_cpu_s, GapStats, Sighting, TruckSummary};
 use crate::sumo::{Sumo, SumoError};
 
@@ -102,6 +103,8 @@ pub(crate) struct Controlled {
     pending_cpu_s: f64,
     /// Gap-dependent drag of this truck (None: constant drag).
     pub drafting: Option<Drafting>,
+    /// Radar targets seen so far (the random solve phase is drawn per target).
+    targets: u32,
 }
 
 impl Controlled {
@@ -142,6 +145,7 @@ impl Controlled {
             solve_step_cpu_ms: Vec::new(),
             pending_cpu_s: 0.0,
             drafting: None,
+            targets: 0,
         }
     }
 
@@ -154,8 +158,8 @@ impl Controlled {
 
     /// Reads the truck `id` from SUMO at time `t` (main thread: libsumo is not thread-safe): its
     /// speed (counting SUMO's overrides of the one we asked), position, fuel and radar target.
-    /// A new target restarts an MPC follower on the next of `solve_phases` round robin
-    /// (`new_followers` counts the followers started so far).
+    /// A new target restarts an MPC follower on the solve phase the schedule gives it
+    /// (`new_followers` counts the followers started so far; with the schedule, the run's seed).
     pub fn read(
         &mut self,
         sumo: &Sumo,
@@ -163,7 +167,7 @@ impl Controlled {
         (t, dt): (f64, f64),
         radar_range_m: f64,
         control_period_s: f64,
-        new_followers: &mut usize,
+        (new_followers, phases): (&mut usize, (SolvePhases, u64)),
     ) -> Result<Reading, SumoError> {
         let v_sumo = sumo.speed(id)?;
         if self
@@ -210,13 +214,19 @@ impl Controlled {
                     Some(l) => Some(sumo.length(&l.id)?),
                     None => None,
                 };
-                // Round robin over the solve phases: the QP load is the same at every control
-                // step whatever the departure times (trucks departing on whole seconds would all
-                // solve on one step in two at 0.5 s steps, and SUMO would step the other one with
-                // a core idle).
-                let phase = *new_followers % m.solve_phases(control_period_s);
+                // Spread over the solve phases (round robin by default): the QP load is the same
+                // at every control step whatever the departure times (trucks departing on whole
+                // seconds would all solve on one step in two at 0.5 s steps, and SUMO would step
+                // the other one with a core idle).
+                let (schedule, seed) = phases;
+                let phase_s = schedule.phase_s(
+                    (*new_followers, seed, id, self.targets),
+                    m.solve_phases(control_period_s),
+                    control_period_s,
+                );
                 *new_followers += usize::from(length.is_some());
-                m.retarget(length, phase as f64 * control_period_s);
+                self.targets += 1;
+                m.retarget(length, phase_s);
                 self.pending_cpu_s = 0.0;
             }
             self.leader = leader_id;
@@ -256,6 +266,29 @@ impl Controlled {
         }
         self.report = Some(self.truck.step(&self.road, &self.cmd, dt));
         self.busy_s += thread_cpu_s() - started;
+    }
+
+    /// An MPC follower's view at `t` for the trace: the leader speed its last prediction gives
+    /// at `t + 5 s` and `t + 30 s`, the plan's reference speed now, and whether the safety law
+    /// drives (NaN and false without an MPC follower).
+    pub fn mpc_view(&self, t: f64) -> (f64, f64, f64, bool) {
+        let Some(f) = self.mpc().and_then(RetargetingMpc::follower) else {
+            return (f64::NAN, f64::NAN, f64::NAN, false);
+        };
+        let at = |ahead: f64| {
+            let p = f.leader_prediction();
+            if p.is_empty() {
+                f64::NAN
+            } else {
+                p.speed_at(t + ahead)
+            }
+        };
+        (
+            at(5.0),
+            at(30.0),
+            f.reference_speed(t).unwrap_or(f64::NAN),
+            f.status().fallback.is_some(),
+        )
     }
 
     pub fn has_pending_solve(&self) -> bool {

@@ -11,7 +11,8 @@
 //! - [`summary`]: per-truck results, timing and their files;
 //! - [`plugin`]: the public names of the three at their old path;
 //! - [`bench`]: the many-truck benchmark on the long-haul network;
-//! - [`paired`]: two scenario files on the same seeds, the saving with its interval.
+//! - [`paired`]: two scenario files on the same seeds, the saving with its interval;
+//! - [`solve_phase`]: the schedule of the MPC followers' solve phases.
 
 pub mod bench;
 pub mod config;
@@ -21,6 +22,7 @@ pub mod paired;
 pub mod plugin;
 pub mod route;
 pub mod runner;
+pub mod solve_phase;
 pub mod summary;
 pub mod sumo;
 pub mod sumo_files;

@@ -123,6 +123,11 @@ struct TraceRow<'a> {
     brake_force_n: f64,
     fuel_model_gps: f64,
     fuel_sumo_gps: f64,
+    /// MPC followers: predicted leader speed 5 s and 30 s ahead, reference speed, safety law.
+    pred_v5_mps: f64,
+    pred_v30_mps: f64,
+    v_ref_mps: f64,
+    fallback: bool,
 }
 
 impl Runner {
@@ -506,7 +511,7 @@ impl<'a> Run<'a> {
                 (self.t, self.dt),
                 cfg.radar_range_m,
                 cfg.control_period_s,
-                &mut self.new_followers,
+                (&mut self.new_followers, (cfg.solve_phases, cfg.seed)),
             )?);
         }
         Ok(readings)
@@ -521,6 +526,7 @@ impl<'a> Run<'a> {
                     truth,
                     fuel_sumo_gps,
                 } = reading;
+                let view = c.mpc_view(self.t);
                 let row = TraceRow {
                     t: self.t,
                     id,
@@ -536,6 +542,10 @@ impl<'a> Run<'a> {
                     brake_force_n: report.retarder_force_n + report.service_brake_force_n,
                     fuel_model_gps: report.fuel_rate_gps,
                     fuel_sumo_gps,
+                    pred_v5_mps: view.0,
+                    pred_v30_mps: view.1,
+                    v_ref_mps: view.2,
+                    fallback: view.3,
                 };
                 w.serialize(row).map_err(|e| RunError::Output {
                     file: self.runner.trace.clone().unwrap_or_default(),
