@@ -7,9 +7,9 @@ use crate::vehicle::Truck;
 
 use super::band::shrink_towards_constant;
 use super::drivable::cap_to_truck_reach;
+use super::relinearise::solve_relinearised;
 use super::plan::sample_trajectory;
 use super::qp::QpInstance;
-use super::safety::LEADER_BRAKING_MPS2;
 use super::{FallbackReason, MpcFollower, PROFILE_DT_S};
 
 impl MpcFollower {
@@ -55,8 +55,9 @@ impl MpcFollower {
             0.0
         };
         // A leader measured braking is assumed to keep braking for the safety constraint.
-        let a_lead = self.leader_accel();
-        let braking = present && a_lead < LEADER_BRAKING_MPS2;
+        let braking_at = self.leader_braking().filter(|_| present);
+        let braking = braking_at.is_some();
+        let a_lead = braking_at.unwrap_or(0.0);
         let v_lead_now = seen.obs.v.max(0.0);
         let rear_now = input.gps.position_m + input.radar.gap_m;
         for &tk in &tau {
@@ -142,7 +143,7 @@ impl MpcFollower {
         let Some(inst) = self.build_instance(input, truck, 0.0, 0.0) else {
             return Some(FallbackReason::NoPrediction);
         };
-        let res = self.qp.solve(&inst, &self.road);
+        let (inst, res) = solve_relinearised(&mut self.qp, inst, &self.road);
         self.adopt(input.t, inst, res)
     }
 }

@@ -33,6 +33,7 @@ mod config;
 mod drivable;
 mod instance;
 mod plan;
+mod relinearise;
 pub mod qp;
 mod safety;
 

@@ -5,6 +5,7 @@ use crate::follow::FollowerInput;
 use crate::predict::Trajectory;
 
 use super::qp::{QpInstance, QpPlan, QpResult};
+use super::relinearise::solve_relinearised;
 use super::{FallbackReason, MpcFollower, TIME_EPS_S};
 
 /// The last plan in absolute time.
@@ -90,7 +91,9 @@ impl MpcFollower {
     /// the next [`FollowerController::command`] adopts its plan when it is due.
     pub fn solve_pending(&mut self) {
         if let Some(p) = self.pending.as_mut().filter(|p| p.result.is_none()) {
-            p.result = Some(self.qp.solve(&p.inst, &self.road));
+            let (inst, res) = solve_relinearised(&mut self.qp, p.inst.clone(), &self.road);
+            p.inst = inst;
+            p.result = Some(res);
         }
     }
 

@@ -24,6 +24,14 @@ const LEADER_ACCEL_MIN_SAMPLES: usize = 5;
 const HARD_BRAKING_WINDOW_S: f64 = 0.3;
 const HARD_BRAKING_MIN_SAMPLES: usize = 4;
 const HARD_BRAKING_MPS2: f64 = -3.0;
+/// The QP assumes a braking leader brakes on to a stop only when its speed has also fallen at
+/// [`LEADER_BRAKING_MPS2`] over this longer stretch [s] (slope noise about 0.05 m/s^2 at 10 Hz,
+/// so -0.5 is 10 sigma), or when it brakes hard ([`HARD_BRAKING_MPS2`]). On the 1 s slope alone
+/// (3.5 sigma) about one solve in 300 behind a leader slowing gently at 0.1-0.3 m/s^2 (an MPC
+/// truck coasting into a climb) took it for a leader stopping within a minute, and the plan
+/// braked at 6 m/s^2 for a second (SUMO hilly20, seed 1, last truck of the LACC platoon at 16.5
+/// km: 25 -> 18 m/s with the gap at 63 m and the leader at 24 m/s).
+const LEADER_BRAKING_CONFIRM_S: f64 = 2.0;
 /// A leader decelerating harder than this [m/s^2] is braking and assumed to brake on to a stop:
 /// 3.5 times the slope noise of [`MpcFollower::leader_accel`], and the threshold of
 /// [`required_decel`].
@@ -62,17 +70,43 @@ pub(super) struct Sighting {
 }
 
 impl MpcFollower {
-    /// Keeps the leader's radar speed at `t` for [`MpcFollower::leader_accel`], dropping samples
-    /// older than [`LEADER_ACCEL_WINDOW_S`].
+    /// Keeps the leader's radar speed at `t` for [`MpcFollower::leader_accel`] and
+    /// [`MpcFollower::leader_braking`], dropping samples older than [`LEADER_BRAKING_CONFIRM_S`].
     pub(super) fn note_leader_speed(&mut self, t: f64, v: f64) {
         self.lead_history.push_back((t, v));
         while self
             .lead_history
             .front()
-            .is_some_and(|&(tk, _)| tk < t - LEADER_ACCEL_WINDOW_S - TIME_EPS_S)
+            .is_some_and(|&(tk, _)| tk < t - LEADER_BRAKING_CONFIRM_S - TIME_EPS_S)
         {
             self.lead_history.pop_front();
         }
+    }
+
+    /// The leader's radar speeds of the last `window_s` seconds.
+    fn lead_window(&self, window_s: f64) -> impl Iterator<Item = (f64, f64)> + Clone + '_ {
+        let t_last = self.lead_history.back().map_or(0.0, |x| x.0);
+        self.lead_history
+            .iter()
+            .copied()
+            .filter(move |&(t, _)| t >= t_last - window_s - TIME_EPS_S)
+    }
+
+    /// The leader's deceleration when the QP is to assume it brakes on to a stop (see
+    /// [`LEADER_BRAKING_CONFIRM_S`]): [`MpcFollower::leader_accel`] when that is below
+    /// [`LEADER_BRAKING_MPS2`] and either hard braking or confirmed by the longer slope.
+    pub(super) fn leader_braking(&self) -> Option<f64> {
+        let a = self.leader_accel();
+        if a >= LEADER_BRAKING_MPS2 {
+            return None;
+        }
+        if a < HARD_BRAKING_MPS2 {
+            return Some(a);
+        }
+        let long = self.lead_window(LEADER_BRAKING_CONFIRM_S);
+        (long.clone().count() >= LEADER_ACCEL_MIN_SAMPLES
+            && stats::ls_slope(long).is_some_and(|slope| slope < LEADER_BRAKING_MPS2))
+        .then_some(a)
     }
 
     /// Leader acceleration [m/s^2]: least-squares slope of its speed over the last second (the
@@ -80,16 +114,12 @@ impl MpcFollower {
     /// slope over the last [`HARD_BRAKING_WINDOW_S`] when that shows hard braking; 0 with fewer
     /// than [`LEADER_ACCEL_MIN_SAMPLES`].
     pub(super) fn leader_accel(&self) -> f64 {
-        if self.lead_history.len() < LEADER_ACCEL_MIN_SAMPLES {
+        let window = self.lead_window(LEADER_ACCEL_WINDOW_S);
+        if window.clone().count() < LEADER_ACCEL_MIN_SAMPLES {
             return 0.0;
         }
-        let long = stats::ls_slope(self.lead_history.iter().copied()).unwrap_or(0.0);
-        let t_last = self.lead_history.back().map_or(0.0, |x| x.0);
-        let recent = self
-            .lead_history
-            .iter()
-            .copied()
-            .filter(move |&(t, _)| t >= t_last - HARD_BRAKING_WINDOW_S - TIME_EPS_S);
+        let long = stats::ls_slope(window).unwrap_or(0.0);
+        let recent = self.lead_window(HARD_BRAKING_WINDOW_S);
         let short = (recent.clone().count() >= HARD_BRAKING_MIN_SAMPLES)
             .then(|| stats::ls_slope(recent))
             .flatten()

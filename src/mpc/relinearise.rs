@@ -1,0 +1,75 @@
+//! One more QP solve around the plan itself when the plan left its linearisation point.
+//!
+//! The QP is linearised around a nominal speed profile (the last plan): the traction limit is
+//! the power limit at the nominal speed, the drag `k_a (2 vbar v - vbar^2)` is its tangent
+//! there. A plan far below that profile is judged with a wrong model: its truck gets a fraction
+//! of the traction it has at its real speed and, below half the nominal speed, a drag that
+//! pushes it forward. When the situation changes from one solve to the next (a leader seen
+//! braking, a slower prediction), the new optimum lies far from the old plan and the first
+//! solve can be an artefact of the old linearisation (SUMO hilly20, seed 1, the last truck of
+//! the LACC platoon at 4.9 km: behind a leader slowing at 0.6 m/s^2 the plan braked at
+//! 6 m/s^2 for a second, then crawled at 4 m/s with the traction capped at the power limit of
+//! 25 m/s). Solving once more around the first plan's speeds (one Gauss-Newton step of the
+//! nonlinear problem) puts the model where the plan is.
+
+use crate::road::Road;
+
+use super::qp::{MpcQp, QpInstance, QpResult};
+
+/// A plan whose speed leaves the nominal profile by more than this anywhere [m/s] is solved
+/// again around its own speeds: the tangent drag is off by `k_a dv^2`, about 0.3 kN (1 % of a
+/// 40 t truck's climbing force) at 3 m/s for a truck's k_a of about 3.4 N s^2/m^2.
+pub(super) const RELINEARISE_MPS: f64 = 3.0;
+
+/// Solves `inst`, and once more around the plan's own speeds when they leave the instance's
+/// nominal profile by more than [`RELINEARISE_MPS`]; returns the instance of the result taken
+/// (the second when it is usable) and the result.
+pub(super) fn solve_relinearised(
+    qp: &mut MpcQp,
+    inst: QpInstance,
+    road: &Road,
+) -> (QpInstance, QpResult) {
+    let first = qp.solve(&inst, road);
+    let Some(plan) = first.plan.as_ref() else {
+        return (inst, first);
+    };
+    let dt = inst.sample_dt_s;
+    let planned: Vec<f64> = (0..inst.nominal_v.len())
+        .map(|k| interp(&plan.tau, &plan.v, k as f64 * dt))
+        .collect();
+    let off = planned
+        .iter()
+        .zip(&inst.nominal_v)
+        .map(|(p, n)| (p - n).abs())
+        .fold(0.0, f64::max);
+    if !(off > RELINEARISE_MPS) {
+        return (inst, first);
+    }
+    let mut again = inst.clone();
+    again.nominal_v = planned;
+    again.nominal_v[0] = inst.v0;
+    let second = qp.solve(&again, road);
+    if second.plan.is_some() {
+        // Both solves' time is the cost of this plan.
+        let solve_ms = first.solve_ms + second.solve_ms;
+        (again, QpResult { solve_ms, ..second })
+    } else {
+        (inst, first)
+    }
+}
+
+/// Linear interpolation of `y(x)` at `at`, held at the ends.
+fn interp(x: &[f64], y: &[f64], at: f64) -> f64 {
+    if x.is_empty() || x.len() != y.len() {
+        return f64::NAN;
+    }
+    if at <= x[0] {
+        return y[0];
+    }
+    let i = x.partition_point(|&q| q <= at);
+    if i >= x.len() {
+        return y[y.len() - 1];
+    }
+    let w = (at - x[i - 1]) / (x[i] - x[i - 1]);
+    y[i - 1] + w * (y[i] - y[i - 1])
+}
