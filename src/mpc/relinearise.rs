@@ -73,3 +73,65 @@ fn interp(x: &[f64], y: &[f64], at: f64) -> f64 {
     let w = (at - x[i - 1]) / (x[i] - x[i - 1]);
     y[i - 1] + w * (y[i] - y[i - 1])
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mpc::MpcConfig;
+    use crate::road::RoadBuilder;
+    use crate::vehicle::presets;
+
+    /// The largest distance of the plan's speeds from the instance's nominal profile [m/s].
+    fn off_nominal(inst: &QpInstance, res: &QpResult) -> f64 {
+        let plan = res.plan.as_ref().expect("a plan");
+        (0..inst.nominal_v.len())
+            .map(|k| (interp(&plan.tau, &plan.v, k as f64) - inst.nominal_v[k]).abs())
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn a_plan_far_from_its_nominal_is_solved_again_around_itself() {
+        // Level road, own truck at 25 m/s with the last plan's 25 m/s as nominal, the leader
+        // 60 m ahead stopping at 1 m/s^2: the plan has to stop, 25 m/s off its nominal.
+        let cfg = MpcConfig::default();
+        let road = RoadBuilder::new("flat", 10.0).flat(20_000.0).build();
+        let mut qp = MpcQp::new(cfg.grid(), cfg.qp_settings(), presets::vecto40t());
+        let n = 151;
+        let leader_v: Vec<f64> = (0..n).map(|k| (24.0 - k as f64).max(0.0)).collect();
+        let mut rear = vec![1060.0];
+        for k in 1..n {
+            rear.push(rear[k - 1] + 0.5 * (leader_v[k - 1] + leader_v[k]));
+        }
+        let inst = QpInstance {
+            v0: 25.0,
+            s0: 1000.0,
+            gear: 11,
+            u_prev_n: 0.0,
+            sample_dt_s: 1.0,
+            leader_safe_s: rear.clone(),
+            leader_rear_s: rear,
+            leader_v,
+            nominal_v: vec![25.0; n],
+        };
+        let first = qp.solve(&inst, &road);
+        assert!(off_nominal(&inst, &first) > RELINEARISE_MPS);
+        let (again, second) = solve_relinearised(&mut qp, inst.clone(), &road);
+        assert_ne!(again.nominal_v, inst.nominal_v, "not solved again");
+        // Around its own speeds the model is right where the plan drives: the second plan
+        // stays closer to its linearisation point than the first did to its own.
+        assert!(off_nominal(&again, &second) < off_nominal(&inst, &first));
+        // It still stops behind the leader at the safe distance (the QP's soft gap may give
+        // up a few centimetres).
+        let plan = second.plan.as_ref().unwrap();
+        let safe = cfg.safe_gap_m();
+        assert!(plan.gap.iter().all(|&g| g > safe - 0.1), "{:?}", plan.gap);
+        assert!(*plan.v.last().unwrap() < 0.5);
+        // A plan near its nominal is solved once: around the second plan's own speeds.
+        let mut near = again.clone();
+        near.nominal_v = (0..n).map(|k| interp(&plan.tau, &plan.v, k as f64)).collect();
+        near.nominal_v[0] = near.v0;
+        let (kept, res) = solve_relinearised(&mut qp, near.clone(), &road);
+        assert!(off_nominal(&near, &res) <= RELINEARISE_MPS);
+        assert_eq!(kept.nominal_v, near.nominal_v);
+    }
+}

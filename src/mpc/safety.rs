@@ -374,4 +374,47 @@ mod tests {
             );
         }
     }
+
+    /// Control steps (of `n` at 10 Hz, radar speed noise 0.125 m/s) at which a leader slowing
+    /// steadily at `decel` reads as braking on to a stop, on the 1 s slope alone and confirmed.
+    fn braking_alarms(decel: f64, n: usize, seed: u64) -> (usize, usize) {
+        let mut f = follower();
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let noise = Normal::new(0.0, 0.125).unwrap();
+        let (mut unconfirmed, mut confirmed) = (0, 0);
+        for k in 0..n {
+            let t = k as f64 * 0.1;
+            f.note_leader_speed(t, 24.0 - decel * t + noise.sample(&mut rng));
+            unconfirmed += usize::from(f.leader_accel() < LEADER_BRAKING_MPS2);
+            confirmed += usize::from(f.leader_braking().is_some());
+        }
+        (unconfirmed, confirmed)
+    }
+
+    #[test]
+    fn a_leader_slowing_gently_is_not_taken_for_one_braking_to_a_stop() {
+        // At 0.2 m/s^2 (a truck coasting on the level) the 1 s slope (11 samples, noise
+        // 0.12 m/s^2) is below -0.5 m/s^2 at 2.5 sigma, about 6 samples in 1000; the 2 s slope
+        // (21 samples, 0.045 m/s^2) at 6.7 sigma: never in 6000 samples (about 1e-7).
+        let (unconfirmed, confirmed) = braking_alarms(0.2, 6000, 3);
+        assert!(unconfirmed > 10, "{unconfirmed} alarms on the 1 s slope");
+        assert_eq!(confirmed, 0);
+    }
+
+    #[test]
+    fn a_leader_braking_at_one_metre_per_second_squared_is_confirmed_within_two_seconds() {
+        // Both slopes read -1 m/s^2 +- 0.14 once their windows hold only the braking: every
+        // sample after the first 2 s, bar none in 200 (4 sigma on the 1 s slope).
+        let mut f = follower();
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let noise = Normal::new(0.0, 0.125).unwrap();
+        for k in 0..200 {
+            let t = k as f64 * 0.1;
+            f.note_leader_speed(t, 24.0 - t + noise.sample(&mut rng));
+            if t >= 2.0 {
+                let a = f.leader_braking();
+                assert!(a.is_some_and(|a| a < -0.5), "t {t}: {a:?}");
+            }
+        }
+    }
 }
