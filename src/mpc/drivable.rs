@@ -18,11 +18,22 @@ use crate::predict::Trajectory;
 use crate::road::Road;
 use crate::vehicle::TruckParams;
 
+/// Slack on the reach [m/s]: the leader's true speed may exceed this truck model's reach by
+/// its speed noise at the start (0.125 m/s radar noise, 2.4 sigma), the drag it saves from a
+/// follower close behind (about 0.02 m/s on a climb) and the model's own error (Euler steps,
+/// gear choice; 0.004 m/s behind a CC truck like the follower in `tests/mpc.rs`). Next to the
+/// 8 m/s a constant speed promises up a 5 % climb it is nothing.
+const REACH_MARGIN_MPS: f64 = 0.3;
+
 /// `traj` with every speed capped by the reach of a truck with `params` at full traction from
-/// the trajectory's first point (explicit Euler on its samples, as the QP's drivable nominal;
-/// the reach restarts from the capped speed), positions integrated again (trapezoid). Returned
-/// as it came where the cap never binds.
-pub(super) fn cap_to_truck_reach(traj: Trajectory, params: &TruckParams, road: &Road) -> Trajectory {
+/// the trajectory's first point, plus [`REACH_MARGIN_MPS`] (explicit Euler on its samples, as
+/// the QP's drivable nominal; the reach restarts where the prediction is slower), positions
+/// integrated again (trapezoid). Returned as it came where the cap never binds.
+pub(super) fn cap_to_truck_reach(
+    traj: Trajectory,
+    params: &TruckParams,
+    road: &Road,
+) -> Trajectory {
     let n = traj.len();
     if n < 2 || traj.s.len() != n || traj.v.len() != n {
         return traj;
@@ -31,22 +42,27 @@ pub(super) fn cap_to_truck_reach(traj: Trajectory, params: &TruckParams, road: &
     let mut s = Vec::with_capacity(n);
     v.push(traj.v[0].max(0.0));
     s.push(traj.s[0]);
+    // The model truck's reach, restarted wherever the prediction is slower; the margin is
+    // added to the cap only, so it does not compound from step to step.
+    let mut reach = v[0];
     let mut capped = false;
     for k in 1..n {
         let h = traj.t[k] - traj.t[k - 1];
-        let (v0, s0) = (v[k - 1], s[k - 1]);
-        let gear = params.shift.initial_gear(params, v0);
-        let accel =
-            (params.max_traction_force(v0) - params.resistance(v0, road.angle(s0))) / params.m_tot(gear);
-        let reach = (v0 + h * accel).max(0.0);
-        let vk = if traj.v[k] > reach {
+        let gear = params.shift.initial_gear(params, reach);
+        let accel = (params.max_traction_force(reach)
+            - params.resistance(reach, road.angle(s[k - 1])))
+            / params.m_tot(gear);
+        reach = (reach + h * accel).max(0.0);
+        let cap = reach + REACH_MARGIN_MPS;
+        let vk = if traj.v[k] > cap {
             capped = true;
-            reach
+            cap
         } else {
             traj.v[k]
         };
+        reach = reach.min(vk);
         v.push(vk);
-        s.push(s0 + 0.5 * h * (v0 + vk));
+        s.push(s[k - 1] + 0.5 * h * (v[k - 1] + vk));
     }
     if !capped {
         return traj;
@@ -96,7 +112,9 @@ mod tests {
         let p = presets::by_name("vecto40t").unwrap();
         let road = climb();
         // Slowing from 22 to 10 m/s before the climb: always below the reach.
-        let v: Vec<f64> = (0..120).map(|k| (22.0 - 0.2 * k as f64).max(10.0)).collect();
+        let v: Vec<f64> = (0..120)
+            .map(|k| (22.0 - 0.2 * k as f64).max(10.0))
+            .collect();
         let slow = Trajectory::from_speeds(0.0, 0.0, 1.0, v);
         assert_eq!(cap_to_truck_reach(slow.clone(), &p, &road), slow);
     }

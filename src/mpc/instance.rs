@@ -7,9 +7,9 @@ use crate::vehicle::Truck;
 
 use super::band::shrink_towards_constant;
 use super::drivable::cap_to_truck_reach;
-use super::relinearise::solve_relinearised;
 use super::plan::sample_trajectory;
 use super::qp::QpInstance;
+use super::relinearise::solve_relinearised;
 use super::{FallbackReason, MpcFollower, PROFILE_DT_S};
 
 impl MpcFollower {

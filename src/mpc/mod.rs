@@ -33,8 +33,8 @@ mod config;
 mod drivable;
 mod instance;
 mod plan;
-mod relinearise;
 pub mod qp;
+mod relinearise;
 mod safety;
 
 use std::collections::VecDeque;
@@ -251,7 +251,8 @@ impl MpcFollower {
         self.record.as_mut().map(std::mem::take).unwrap_or_default()
     }
 
-    fn observe(&mut self, input: &FollowerInput) {
+    /// Takes the radar's leader; `feed` says whether the predictor sees it too.
+    fn observe(&mut self, input: &FollowerInput, feed: bool) {
         let Some(obs) = Observation::from_radar(
             input.t,
             &input.gps,
@@ -260,7 +261,9 @@ impl MpcFollower {
         ) else {
             return;
         };
-        self.predictor.observe(&obs);
+        if feed {
+            self.predictor.observe(&obs);
+        }
         self.last_seen = Some(Sighting { t: input.t, obs });
         self.last_gap_m = input.radar.gap_m;
         self.last_relative_mps = input.radar.relative_speed_mps;
@@ -281,7 +284,14 @@ impl FollowerController for MpcFollower {
     fn command(&mut self, input: &FollowerInput, truck: &Truck, road: &Road, _dt: f64) -> Command {
         let t = input.t;
         self.adopt_pending(input);
-        self.observe(input);
+        // A predictor thinned to its sample period (1 s) takes its samples at the regular solves,
+        // so every solve predicts from the leader as it is now. Fed at every control step, its
+        // samples fell where the first sighting put them and a solve phase up to 0.9 s after
+        // (SUMO hilly20 at 0.1 s steps, seeds 1-3: saving 1.38 % with solves in step, off,
+        // 0.42 % with the phases of the round robin, 1.00 % with random ones).
+        let feed =
+            self.predictor.sample_period_s().is_none() || t + TIME_EPS_S >= self.next_solve_t;
+        self.observe(input, feed);
         let present = input.radar.target_present;
         self.status.t = t;
         self.status.target_present = present;

@@ -128,7 +128,9 @@ mod tests {
         assert!(*plan.v.last().unwrap() < 0.5);
         // A plan near its nominal is solved once: around the second plan's own speeds.
         let mut near = again.clone();
-        near.nominal_v = (0..n).map(|k| interp(&plan.tau, &plan.v, k as f64)).collect();
+        near.nominal_v = (0..n)
+            .map(|k| interp(&plan.tau, &plan.v, k as f64))
+            .collect();
         near.nominal_v[0] = near.v0;
         let (kept, res) = solve_relinearised(&mut qp, near.clone(), &road);
         assert!(off_nominal(&near, &res) <= RELINEARISE_MPS);

@@ -70,9 +70,7 @@ mod tests {
             .map(|n| SolvePhases::RoundRobin.phase_s((n, 1, "a", 0), 10, 0.1))
             .collect();
         assert!((rr[3] - 0.3).abs() < 1e-12 && rr[10] == 0.0 && rr[11] == 0.1);
-        assert!(SolvePhases::Off
-            .phase_s((3, 1, "a", 0), 10, 0.1)
-            .is_nan());
+        assert!(SolvePhases::Off.phase_s((3, 1, "a", 0), 10, 0.1).is_nan());
         // Random: every phase of 10 is drawn over 200 trucks (a uniform draw misses one with
         // probability 10 * 0.9^200 ~ 7e-9), and the draw is the same for the same truck.
         let mut seen = [0usize; 10];
