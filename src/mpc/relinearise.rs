@@ -42,7 +42,7 @@ pub(super) fn solve_relinearised(
         .zip(&inst.nominal_v)
         .map(|(p, n)| (p - n).abs())
         .fold(0.0, f64::max);
-    if !(off > RELINEARISE_MPS) {
+    if off <= RELINEARISE_MPS {
         return (inst, first);
     }
     let mut again = inst.clone();
