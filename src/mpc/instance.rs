@@ -6,9 +6,10 @@ use crate::predict::Trajectory;
 use crate::vehicle::Truck;
 
 use super::band::shrink_towards_constant;
+use super::drivable::cap_to_truck_reach;
 use super::plan::sample_trajectory;
 use super::qp::QpInstance;
-use super::safety::LEADER_BRAKING_MPS2;
+use super::relinearise::solve_relinearised;
 use super::{FallbackReason, MpcFollower, PROFILE_DT_S};
 
 impl MpcFollower {
@@ -32,6 +33,9 @@ impl MpcFollower {
         let seen = self.last_seen?;
         // Where the prediction is unsure its speed changes fade towards constant speed.
         let traj = shrink_towards_constant(traj, seen.obs.v.max(0.0), self.config.band_shrink);
+        // No faster than a truck like this one can drive (a promise of a leader running away
+        // up a climb buys a run-up: module `drivable`).
+        let traj = cap_to_truck_reach(traj, &self.leader_model, &self.road);
         let present = input.radar.target_present;
         let len = self.config.leader_length_m;
         let t = input.t;
@@ -51,8 +55,9 @@ impl MpcFollower {
             0.0
         };
         // A leader measured braking is assumed to keep braking for the safety constraint.
-        let a_lead = self.leader_accel();
-        let braking = present && a_lead < LEADER_BRAKING_MPS2;
+        let braking_at = self.leader_braking().filter(|_| present);
+        let braking = braking_at.is_some();
+        let a_lead = braking_at.unwrap_or(0.0);
         let v_lead_now = seen.obs.v.max(0.0);
         let rear_now = input.gps.position_m + input.radar.gap_m;
         for &tk in &tau {
@@ -138,7 +143,7 @@ impl MpcFollower {
         let Some(inst) = self.build_instance(input, truck, 0.0, 0.0) else {
             return Some(FallbackReason::NoPrediction);
         };
-        let res = self.qp.solve(&inst, &self.road);
+        let (inst, res) = solve_relinearised(&mut self.qp, inst, &self.road);
         self.adopt(input.t, inst, res)
     }
 }

@@ -24,6 +24,14 @@ const LEADER_ACCEL_MIN_SAMPLES: usize = 5;
 const HARD_BRAKING_WINDOW_S: f64 = 0.3;
 const HARD_BRAKING_MIN_SAMPLES: usize = 4;
 const HARD_BRAKING_MPS2: f64 = -3.0;
+/// The QP assumes a braking leader brakes on to a stop only when its speed has also fallen at
+/// [`LEADER_BRAKING_MPS2`] over this longer stretch [s] (slope noise about 0.05 m/s^2 at 10 Hz,
+/// so -0.5 is 10 sigma), or when it brakes hard ([`HARD_BRAKING_MPS2`]). On the 1 s slope alone
+/// (3.5 sigma) about one solve in 300 behind a leader slowing gently at 0.1-0.3 m/s^2 (an MPC
+/// truck coasting into a climb) took it for a leader stopping within a minute, and the plan
+/// braked at 6 m/s^2 for a second (SUMO hilly20, seed 1, last truck of the LACC platoon at 16.5
+/// km: 25 -> 18 m/s with the gap at 63 m and the leader at 24 m/s).
+const LEADER_BRAKING_CONFIRM_S: f64 = 2.0;
 /// A leader decelerating harder than this [m/s^2] is braking and assumed to brake on to a stop:
 /// 3.5 times the slope noise of [`MpcFollower::leader_accel`], and the threshold of
 /// [`required_decel`].
@@ -62,17 +70,43 @@ pub(super) struct Sighting {
 }
 
 impl MpcFollower {
-    /// Keeps the leader's radar speed at `t` for [`MpcFollower::leader_accel`], dropping samples
-    /// older than [`LEADER_ACCEL_WINDOW_S`].
+    /// Keeps the leader's radar speed at `t` for [`MpcFollower::leader_accel`] and
+    /// [`MpcFollower::leader_braking`], dropping samples older than [`LEADER_BRAKING_CONFIRM_S`].
     pub(super) fn note_leader_speed(&mut self, t: f64, v: f64) {
         self.lead_history.push_back((t, v));
         while self
             .lead_history
             .front()
-            .is_some_and(|&(tk, _)| tk < t - LEADER_ACCEL_WINDOW_S - TIME_EPS_S)
+            .is_some_and(|&(tk, _)| tk < t - LEADER_BRAKING_CONFIRM_S - TIME_EPS_S)
         {
             self.lead_history.pop_front();
         }
+    }
+
+    /// The leader's radar speeds of the last `window_s` seconds.
+    fn lead_window(&self, window_s: f64) -> impl Iterator<Item = (f64, f64)> + Clone + '_ {
+        let t_last = self.lead_history.back().map_or(0.0, |x| x.0);
+        self.lead_history
+            .iter()
+            .copied()
+            .filter(move |&(t, _)| t >= t_last - window_s - TIME_EPS_S)
+    }
+
+    /// The leader's deceleration when the QP is to assume it brakes on to a stop (see
+    /// [`LEADER_BRAKING_CONFIRM_S`]): [`MpcFollower::leader_accel`] when that is below
+    /// [`LEADER_BRAKING_MPS2`] and either hard braking or confirmed by the longer slope.
+    pub(super) fn leader_braking(&self) -> Option<f64> {
+        let a = self.leader_accel();
+        if a >= LEADER_BRAKING_MPS2 {
+            return None;
+        }
+        if a < HARD_BRAKING_MPS2 {
+            return Some(a);
+        }
+        let long = self.lead_window(LEADER_BRAKING_CONFIRM_S);
+        (long.clone().count() >= LEADER_ACCEL_MIN_SAMPLES
+            && stats::ls_slope(long).is_some_and(|slope| slope < LEADER_BRAKING_MPS2))
+        .then_some(a)
     }
 
     /// Leader acceleration [m/s^2]: least-squares slope of its speed over the last second (the
@@ -80,16 +114,12 @@ impl MpcFollower {
     /// slope over the last [`HARD_BRAKING_WINDOW_S`] when that shows hard braking; 0 with fewer
     /// than [`LEADER_ACCEL_MIN_SAMPLES`].
     pub(super) fn leader_accel(&self) -> f64 {
-        if self.lead_history.len() < LEADER_ACCEL_MIN_SAMPLES {
+        let window = self.lead_window(LEADER_ACCEL_WINDOW_S);
+        if window.clone().count() < LEADER_ACCEL_MIN_SAMPLES {
             return 0.0;
         }
-        let long = stats::ls_slope(self.lead_history.iter().copied()).unwrap_or(0.0);
-        let t_last = self.lead_history.back().map_or(0.0, |x| x.0);
-        let recent = self
-            .lead_history
-            .iter()
-            .copied()
-            .filter(move |&(t, _)| t >= t_last - HARD_BRAKING_WINDOW_S - TIME_EPS_S);
+        let long = stats::ls_slope(window).unwrap_or(0.0);
+        let recent = self.lead_window(HARD_BRAKING_WINDOW_S);
         let short = (recent.clone().count() >= HARD_BRAKING_MIN_SAMPLES)
             .then(|| stats::ls_slope(recent))
             .flatten()
@@ -342,6 +372,49 @@ mod tests {
                 f.leader_accel() >= HARD_BRAKING_MPS2,
                 "false alarm at sample {k}"
             );
+        }
+    }
+
+    /// Control steps (of `n` at 10 Hz, radar speed noise 0.125 m/s) at which a leader slowing
+    /// steadily at `decel` reads as braking on to a stop, on the 1 s slope alone and confirmed.
+    fn braking_alarms(decel: f64, n: usize, seed: u64) -> (usize, usize) {
+        let mut f = follower();
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let noise = Normal::new(0.0, 0.125).unwrap();
+        let (mut unconfirmed, mut confirmed) = (0, 0);
+        for k in 0..n {
+            let t = k as f64 * 0.1;
+            f.note_leader_speed(t, 24.0 - decel * t + noise.sample(&mut rng));
+            unconfirmed += usize::from(f.leader_accel() < LEADER_BRAKING_MPS2);
+            confirmed += usize::from(f.leader_braking().is_some());
+        }
+        (unconfirmed, confirmed)
+    }
+
+    #[test]
+    fn a_leader_slowing_gently_is_not_taken_for_one_braking_to_a_stop() {
+        // At 0.2 m/s^2 (a truck coasting on the level) the 1 s slope (11 samples, noise
+        // 0.12 m/s^2) is below -0.5 m/s^2 at 2.5 sigma, about 6 samples in 1000; the 2 s slope
+        // (21 samples, 0.045 m/s^2) at 6.7 sigma: never in 6000 samples (about 1e-7).
+        let (unconfirmed, confirmed) = braking_alarms(0.2, 6000, 3);
+        assert!(unconfirmed > 10, "{unconfirmed} alarms on the 1 s slope");
+        assert_eq!(confirmed, 0);
+    }
+
+    #[test]
+    fn a_leader_braking_at_one_metre_per_second_squared_is_confirmed_within_two_seconds() {
+        // Both slopes read -1 m/s^2 +- 0.14 once their windows hold only the braking: every
+        // sample after the first 2 s, bar none in 200 (4 sigma on the 1 s slope).
+        let mut f = follower();
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let noise = Normal::new(0.0, 0.125).unwrap();
+        for k in 0..200 {
+            let t = k as f64 * 0.1;
+            f.note_leader_speed(t, 24.0 - t + noise.sample(&mut rng));
+            if t >= 2.0 {
+                let a = f.leader_braking();
+                assert!(a.is_some_and(|a| a < -0.5), "t {t}: {a:?}");
+            }
         }
     }
 }
