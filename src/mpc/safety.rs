@@ -278,7 +278,9 @@ impl MpcFollower {
                 // Towards the gap the QP keeps: with the braking gap on, a follower that only
                 // holds the fixed safe gap after a cut-in hands the QP a gap it must brake hard
                 // to restore, and one the leader's stop can close first (stress seed 10221).
-                let target = c.safe_gap_m().max(c.braking_gap_m(&truck.params, v, v_lead));
+                let target = c
+                    .safe_gap_m()
+                    .max(c.braking_gap_m(&truck.params, v, v_lead));
                 let law = c.emergency_k_gap * (gap - target) + c.emergency_k_speed * rel;
                 let a_lead = if input.radar.target_present {
                     self.leader_accel()
