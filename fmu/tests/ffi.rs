@@ -424,8 +424,14 @@ fn the_lead_follower_computes_a_command() {
         torque > 0.0 && brake == 0.0,
         "torque {torque}, brake {brake}"
     );
+    // The prediction the MPC acts on: constant speed, capped where a truck like the follower
+    // cannot hold 22 m/s at full traction (src/mpc/drivable.rs). Never faster than constant
+    // speed; a 40 t truck at full power loses far less than 2 m/s in 10 s on a motorway grade.
     let (_, v10) = get_real(&f, lf::V_LEADER_PRED_10);
-    assert!((v10 - 22.0).abs() < 1e-9, "constant-speed predictor: {v10}");
+    assert!(
+        v10 <= 22.0 + 1e-9 && v10 > 20.0,
+        "constant-speed predictor, capped at the reach: {v10}"
+    );
 }
 
 #[test]
