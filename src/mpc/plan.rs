@@ -42,7 +42,8 @@ impl Plan {
     }
 }
 
-fn interp_clamped(x: &[f64], y: &[f64], at: f64) -> f64 {
+/// Linear interpolation of `y(x)` at `at`, held at the ends (NaN for mismatched inputs).
+pub(super) fn interp_clamped(x: &[f64], y: &[f64], at: f64) -> f64 {
     if x.is_empty() || x.len() != y.len() {
         return f64::NAN;
     }

@@ -14,6 +14,7 @@
 
 use crate::road::Road;
 
+use super::plan::interp_clamped;
 use super::qp::{MpcQp, QpInstance, QpResult};
 
 /// A plan whose speed leaves the nominal profile by more than this anywhere [m/s] is solved
@@ -35,7 +36,7 @@ pub(super) fn solve_relinearised(
     };
     let dt = inst.sample_dt_s;
     let planned: Vec<f64> = (0..inst.nominal_v.len())
-        .map(|k| interp(&plan.tau, &plan.v, k as f64 * dt))
+        .map(|k| interp_clamped(&plan.tau, &plan.v, k as f64 * dt))
         .collect();
     let off = planned
         .iter()
@@ -58,22 +59,6 @@ pub(super) fn solve_relinearised(
     }
 }
 
-/// Linear interpolation of `y(x)` at `at`, held at the ends.
-fn interp(x: &[f64], y: &[f64], at: f64) -> f64 {
-    if x.is_empty() || x.len() != y.len() {
-        return f64::NAN;
-    }
-    if at <= x[0] {
-        return y[0];
-    }
-    let i = x.partition_point(|&q| q <= at);
-    if i >= x.len() {
-        return y[y.len() - 1];
-    }
-    let w = (at - x[i - 1]) / (x[i] - x[i - 1]);
-    y[i - 1] + w * (y[i] - y[i - 1])
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -85,7 +70,7 @@ mod tests {
     fn off_nominal(inst: &QpInstance, res: &QpResult) -> f64 {
         let plan = res.plan.as_ref().expect("a plan");
         (0..inst.nominal_v.len())
-            .map(|k| (interp(&plan.tau, &plan.v, k as f64) - inst.nominal_v[k]).abs())
+            .map(|k| (interp_clamped(&plan.tau, &plan.v, k as f64) - inst.nominal_v[k]).abs())
             .fold(0.0, f64::max)
     }
 
@@ -129,7 +114,7 @@ mod tests {
         // A plan near its nominal is solved once: around the second plan's own speeds.
         let mut near = again.clone();
         near.nominal_v = (0..n)
-            .map(|k| interp(&plan.tau, &plan.v, k as f64))
+            .map(|k| interp_clamped(&plan.tau, &plan.v, k as f64))
             .collect();
         near.nominal_v[0] = near.v0;
         let (kept, res) = solve_relinearised(&mut qp, near.clone(), &road);
