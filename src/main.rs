@@ -62,7 +62,7 @@ enum Study {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let command = cli.command.unwrap_or(Command::Compare {
-        scenario: PathBuf::from("scenarios/long_haul_lacc.toml"),
+        scenario: leadpredict::scenario::bundled("scenarios/long_haul_lacc.toml"),
         out: PathBuf::from("out"),
     });
     let result =

@@ -101,7 +101,7 @@ pub fn simulate_leader_log(
 /// The bundled 108 km VECTO long-haul profile, as an absolute path: the studies' default road,
 /// so they run from any directory.
 pub fn bundled_long_haul_road() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/roads/vecto301_long_haul_10m.csv")
+    crate::scenario::bundled("scenarios/roads/vecto301_long_haul_10m.csv")
 }
 
 /// Default output directory of the studies.

@@ -22,11 +22,11 @@ use crate::scenario::Scenario;
 
 #[derive(Debug, Clone, clap::Args)]
 pub struct SweepArgs {
-    /// Scenario with the CC leader (its predictor is used for the CC cells).
-    #[arg(long, default_value = "scenarios/long_haul_cc.toml")]
+    /// Scenario with the CC leader (its predictor is used for the CC cells); default: the bundled one.
+    #[arg(long, default_value_os_t = crate::scenario::bundled("scenarios/long_haul_cc.toml"))]
     pub cc: PathBuf,
-    /// Scenario with the LACC leader.
-    #[arg(long, default_value = "scenarios/long_haul_lacc.toml")]
+    /// Scenario with the LACC leader; default: the bundled one.
+    #[arg(long, default_value_os_t = crate::scenario::bundled("scenarios/long_haul_lacc.toml"))]
     pub lacc: PathBuf,
     /// Desired gaps [m].
     #[arg(long, value_delimiter = ',', default_value = "6,9,12,18,24,36,48")]

@@ -24,6 +24,12 @@ use crate::units::kmh;
 use crate::vehicle::{presets, TruckParams};
 
 use crate::limits::{CD_A_M2, DESIRED_GAP_M, MASS_KG, MU, SET_SPEED_KMH};
+/// A file shipped with the project (`rel` from the repository root) as an absolute path: the
+/// commands' default scenarios and roads, so they run from any directory.
+pub fn bundled(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(rel)
+}
+
 /// Longest traction interruption of a shift accepted [s] (AMTs take 0.5-1.5 s).
 const SHIFT_S: f64 = 5.0;
 
