@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="LeadFollower" guid="{9df76e87-d4b7-5498-aa02-e998da3e0265}" description="Fuel-saving follower of a preceding truck: leader speed predictor plus MPC (or constant-gap ACC), from own GPS and radar to engine torque and brake demand" author="leadpredict contributors" version="0.1.0" license="MIT OR Apache-2.0" generationTool="leadpredict-fmu 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="LeadFollower" guid="{94e129e3-5067-5327-b225-80e6e26a3f91}" description="Fuel-saving follower of a preceding truck: leader speed predictor plus MPC (or constant-gap ACC), from own GPS and radar to engine torque and brake demand" author="leadpredict contributors" version="0.1.0" license="MIT OR Apache-2.0" generationTool="leadpredict-fmu 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="LeadFollower" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="false" canSerializeFMUstate="false" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="1"><BaseUnit/></Unit>
@@ -133,19 +133,19 @@
       <Real unit="m/s"/>
     </ScalarVariable>
     <!-- index 29 -->
-    <ScalarVariable name="v_leader_pred_10" valueReference="206" description="Predicted leader speed 10 s ahead" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="v_leader_pred_10" valueReference="206" description="Predicted leader speed 10 s after the last solve, as the MPC used it (capped at what a truck reaches at full traction)" causality="output" variability="continuous" initial="calculated">
       <Real unit="m/s"/>
     </ScalarVariable>
     <!-- index 30 -->
-    <ScalarVariable name="v_leader_pred_30" valueReference="207" description="Predicted leader speed 30 s ahead" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="v_leader_pred_30" valueReference="207" description="Predicted leader speed 30 s after the last solve, as the MPC used it" causality="output" variability="continuous" initial="calculated">
       <Real unit="m/s"/>
     </ScalarVariable>
     <!-- index 31 -->
-    <ScalarVariable name="v_leader_pred_60" valueReference="208" description="Predicted leader speed 60 s ahead" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="v_leader_pred_60" valueReference="208" description="Predicted leader speed 60 s after the last solve, as the MPC used it" causality="output" variability="continuous" initial="calculated">
       <Real unit="m/s"/>
     </ScalarVariable>
     <!-- index 32 -->
-    <ScalarVariable name="v_leader_pred_150" valueReference="209" description="Predicted leader speed 150 s ahead (the end of the horizon if shorter)" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="v_leader_pred_150" valueReference="209" description="Predicted leader speed 150 s after the last solve, as the MPC used it (the end of the horizon if shorter)" causality="output" variability="continuous" initial="calculated">
       <Real unit="m/s"/>
     </ScalarVariable>
     <!-- index 33 -->
