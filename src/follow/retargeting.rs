@@ -3,6 +3,11 @@
 //! what the predictor learned about one vehicle says nothing about the next. With nothing ahead
 //! in radar range the truck cruises (CC with downhill speed control); with the radar blind and
 //! nothing tracked it stops ([`super::safety::blind_stop`]).
+//!
+//! A target that is itself an MPC follower (a platoon member behind another, when the traffic
+//! simulator knows who drives whom) may get its own predictor
+//! ([`RetargetingMpc::with_predictor_behind_mpc`]): the CC/LACC predictors fit the structure of
+//! those controllers, which an MPC truck does not have (issue 12).
 
 use std::sync::Arc;
 
@@ -15,6 +20,8 @@ use crate::vehicle::{Command, Truck, TruckParams};
 
 pub struct RetargetingMpc {
     predictor: String,
+    /// The predictor for a target that is an MPC follower (None: `predictor`).
+    predictor_behind_mpc: Option<String>,
     config: MpcConfig,
     road: Arc<Road>,
     params: TruckParams,
@@ -43,6 +50,7 @@ impl RetargetingMpc {
         predict::make(predictor, Arc::clone(&road))?;
         Ok(RetargetingMpc {
             predictor: predictor.to_string(),
+            predictor_behind_mpc: None,
             config,
             road,
             params,
@@ -55,17 +63,39 @@ impl RetargetingMpc {
         })
     }
 
+    /// Predicts a target that is an MPC follower with `predictor` (see
+    /// [`RetargetingMpc::retarget_behind`]); fails when it is not a known name.
+    pub fn with_predictor_behind_mpc(mut self, predictor: &str) -> Result<RetargetingMpc, String> {
+        predict::make(predictor, Arc::clone(&self.road))?;
+        self.predictor_behind_mpc = Some(predictor.to_string());
+        Ok(self)
+    }
+
     /// A new radar target (`Some(leader length [m])`) or none; the new follower's regular
     /// solves are at `solve_phase_s + k * solve_interval_s` (see `MpcFollower::set_solve_phase`).
     pub fn retarget(&mut self, leader_length_m: Option<f64>, solve_phase_s: f64) {
+        self.retarget_behind(leader_length_m, solve_phase_s, false);
+    }
+
+    /// [`RetargetingMpc::retarget`], told whether the new target is an MPC follower.
+    pub fn retarget_behind(
+        &mut self,
+        leader_length_m: Option<f64>,
+        solve_phase_s: f64,
+        target_is_mpc: bool,
+    ) {
         self.retire_follower();
+        let name = match &self.predictor_behind_mpc {
+            Some(name) if target_is_mpc => name,
+            _ => &self.predictor,
+        };
         self.follower = leader_length_m.map(|len| {
             let config = MpcConfig {
                 leader_length_m: len,
                 ..self.config.clone()
             };
-            let predictor = predict::make(&self.predictor, Arc::clone(&self.road))
-                .expect("checked in RetargetingMpc::new");
+            let predictor =
+                predict::make(name, Arc::clone(&self.road)).expect("checked at construction");
             let mut f = MpcFollower::new(config, predictor, Arc::clone(&self.road), &self.params);
             f.set_solve_phase(solve_phase_s);
             f
@@ -224,6 +254,22 @@ mod tests {
         assert!(b.follower().is_some());
         b.retarget(None, 0.0);
         assert!(b.follower().is_none());
+    }
+
+    #[test]
+    fn a_target_that_is_an_mpc_follower_gets_the_predictor_for_one() {
+        let road = Arc::new(flat_road());
+        assert!(brain(&road).with_predictor_behind_mpc("oracle").is_err());
+        let mut b = brain(&road).with_predictor_behind_mpc("learned").unwrap();
+        let name = |b: &RetargetingMpc| b.follower().unwrap().predictor().name();
+        b.retarget_behind(Some(16.5), 0.0, true);
+        assert_eq!(name(&b), "learned");
+        b.retarget_behind(Some(16.5), 0.0, false);
+        assert_eq!(name(&b), "constant");
+        // Without the option every target gets the truck's predictor.
+        let mut plain = brain(&road);
+        plain.retarget_behind(Some(16.5), 0.0, true);
+        assert_eq!(name(&plain), "constant");
     }
 
     #[test]

@@ -140,6 +140,10 @@ pub enum TypeControl {
     Mpc {
         /// A name from [`predictor_names`] (`constant` is the baseline).
         predictor: String,
+        /// The predictor for a radar target that is itself an MPC follower (a platoon member
+        /// behind another; the plugin knows who drives whom). Default: `predictor`.
+        #[serde(default)]
+        predictor_behind_mpc: Option<String>,
         #[serde(default = "default_v_cc")]
         free_speed_kmh: f64,
         #[serde(default = "default_v_dhsc")]
@@ -228,19 +232,23 @@ impl TypeControl {
             }
             TypeControl::Mpc {
                 ref predictor,
+                ref predictor_behind_mpc,
                 ref mpc,
                 ..
             } => {
-                check::ensure(
-                    predictor_names().contains(&predictor.as_str()),
-                    "predictor",
-                    || {
+                let fields = std::iter::once(("predictor", predictor)).chain(
+                    predictor_behind_mpc
+                        .iter()
+                        .map(|p| ("predictor_behind_mpc", p)),
+                );
+                for (field, name) in fields {
+                    check::ensure(predictor_names().contains(&name.as_str()), field, || {
                         format!(
-                            "{predictor:?} is not known; valid names: {}",
+                            "{name:?} is not known; valid names: {}",
                             predictor_names().join(", ")
                         )
-                    },
-                )?;
+                    })?;
+                }
                 mpc.validate().map_err(|e| e.within("mpc"))?;
                 // The same gap limits as scenario files and the FMU (MpcConfig checks the safe
                 // gap's fraction of it).
@@ -616,6 +624,31 @@ time_gap_s = 1.5
         assert_eq!(e.field, "[types.follow] time_gap_s");
         let e = field_error(&format!("control_period_s = 0\n{GOOD}"));
         assert_eq!(e.field, "control_period_s");
+    }
+
+    #[test]
+    fn the_predictor_behind_an_mpc_truck_is_optional_and_checked_like_the_predictor() {
+        let mpc = GOOD.replace(
+            "controller = \"acc\"\ntime_gap_s = 1.5",
+            "controller = \"mpc\"\npredictor = \"auto\"",
+        );
+        let cfg = Config::parse(&mpc, Path::new("s.toml")).unwrap();
+        assert!(matches!(
+            &cfg.types["follow"],
+            TypeControl::Mpc {
+                predictor_behind_mpc: None,
+                ..
+            }
+        ));
+        let with = mpc.replace("\"auto\"", "\"auto\"\npredictor_behind_mpc = \"learned\"");
+        let cfg = Config::parse(&with, Path::new("s.toml")).unwrap();
+        assert!(matches!(
+            &cfg.types["follow"],
+            TypeControl::Mpc { predictor_behind_mpc: Some(p), .. } if p == "learned"
+        ));
+        let e = field_error(&with.replace("\"learned\"", "\"oracle\""));
+        assert_eq!(e.field, "[types.follow] predictor_behind_mpc");
+        assert!(e.message.contains("oracle"), "{e}");
     }
 
     #[test]

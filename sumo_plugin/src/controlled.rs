@@ -3,6 +3,7 @@
 //! ([`Controlled::read`]); the controller and model then run without SUMO calls
 //! ([`Controlled::advance`]), so trucks run in parallel.
 
+use std::collections::HashSet;
 use std::sync::Arc;
 
 use leadpredict::follow::{FollowerController, FollowerInput, RetargetingMpc, SafetyLayer};
@@ -161,7 +162,8 @@ impl Controlled {
     /// Reads the truck `id` from SUMO at time `t` (main thread: libsumo is not thread-safe): its
     /// speed (counting SUMO's overrides of the one we asked), position, fuel and radar target.
     /// A new target restarts an MPC follower on the solve phase the schedule gives it
-    /// (`new_followers` counts the followers started so far; with the schedule, the run's seed).
+    /// (`new_followers` counts the followers started so far; with the schedule, the run's seed),
+    /// told whether the target is one of the MPC followers `mpc_ids`.
     pub fn read(
         &mut self,
         sumo: &Sumo,
@@ -170,6 +172,7 @@ impl Controlled {
         radar_range_m: f64,
         control_period_s: f64,
         (new_followers, phases): (&mut usize, (SolvePhases, u64)),
+        mpc_ids: &HashSet<String>,
     ) -> Result<Reading, SumoError> {
         let state = sumo.state(id)?;
         let v_sumo = state.speed_mps;
@@ -226,7 +229,8 @@ impl Controlled {
                 );
                 *new_followers += usize::from(length.is_some());
                 self.targets += 1;
-                m.retarget(length, phase_s);
+                let behind_mpc = leader.as_ref().is_some_and(|l| mpc_ids.contains(&l.id));
+                m.retarget_behind(length, phase_s, behind_mpc);
                 self.pending_cpu_s = 0.0;
             }
             self.leader = leader_id;

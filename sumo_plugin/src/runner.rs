@@ -8,7 +8,7 @@
 //! (every control period, commands held in between) and truck models in parallel; push the
 //! model's new speeds to SUMO.
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::{BTreeMap, HashMap, HashSet};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
@@ -173,11 +173,13 @@ impl Runner {
             }
             TypeControl::Mpc {
                 ref predictor,
+                ref predictor_behind_mpc,
                 free_speed_kmh,
                 max_speed_kmh,
                 ref mpc,
-            } => Brain::Mpc(Box::new(
-                RetargetingMpc::new(
+            } => {
+                let setup = |e: String| RunError::Setup(format!("[types.{vtype}]: {e}"));
+                let mut m = RetargetingMpc::new(
                     predictor,
                     MpcConfig {
                         drafting: self.config.drafting.then(Drafting::default),
@@ -190,8 +192,12 @@ impl Runner {
                     Arc::clone(road),
                     params.clone(),
                 )
-                .map_err(|e| RunError::Setup(format!("[types.{vtype}]: {e}")))?,
-            )),
+                .map_err(setup)?;
+                if let Some(name) = predictor_behind_mpc {
+                    m = m.with_predictor_behind_mpc(name).map_err(setup)?;
+                }
+                Brain::Mpc(Box::new(m))
+            }
             _ => Brain::Follower(
                 (self.follower_factory)(vtype, control, road, params).map_err(RunError::Setup)?,
             ),
@@ -269,6 +275,8 @@ struct Run<'a> {
     collisions: Vec<CollisionRecord>,
     /// MPC followers started so far (for the round robin of solve phases).
     new_followers: usize,
+    /// SUMO ids of the MPC followers on the road (a radar target among them is one).
+    mpc_ids: HashSet<String>,
     solve_times_ms: Vec<f64>,
     solve_step_cpu_ms: Vec<f64>,
     /// Controller CPU (the trucks' steps, and the deferred solves of the trucks that left), and
@@ -306,6 +314,7 @@ impl<'a> Run<'a> {
             done: Vec::new(),
             collisions: Vec::new(),
             new_followers: 0,
+            mpc_ids: HashSet::new(),
             solve_times_ms: Vec::new(),
             solve_step_cpu_ms: Vec::new(),
             busy_s: 0.0,
@@ -431,6 +440,7 @@ impl<'a> Run<'a> {
 
     /// Moves a truck that left the simulation to the results.
     fn retire(&mut self, id: &str, mut c: Controlled, arrived: bool) {
+        self.mpc_ids.remove(id);
         self.busy_s += c.busy_s;
         self.deferred_s += c.deferred_s;
         self.done.push(c.summary(
@@ -503,6 +513,9 @@ impl<'a> Run<'a> {
                 self.t,
             );
             controlled.drafting = cfg.drafting.then(Drafting::default);
+            if matches!(control, TypeControl::Mpc { .. }) {
+                self.mpc_ids.insert(id.clone());
+            }
             self.active.insert(id, controlled);
         }
         Ok(())
@@ -520,6 +533,7 @@ impl<'a> Run<'a> {
                 cfg.radar_range_m,
                 cfg.control_period_s,
                 (&mut self.new_followers, (cfg.solve_phases, cfg.seed)),
+                &self.mpc_ids,
             )?);
         }
         Ok(readings)
