@@ -171,8 +171,7 @@ impl Controlled {
         (t, dt): (f64, f64),
         radar_range_m: f64,
         control_period_s: f64,
-        (new_followers, phases): (&mut usize, (SolvePhases, u64)),
-        mpc_ids: &HashSet<String>,
+        (new_followers, phases, mpc_ids): (&mut usize, (SolvePhases, u64), &HashSet<String>),
     ) -> Result<Reading, SumoError> {
         let state = sumo.state(id)?;
         let v_sumo = state.speed_mps;

@@ -532,8 +532,11 @@ impl<'a> Run<'a> {
                 (self.t, self.dt),
                 cfg.radar_range_m,
                 cfg.control_period_s,
-                (&mut self.new_followers, (cfg.solve_phases, cfg.seed)),
-                &self.mpc_ids,
+                (
+                    &mut self.new_followers,
+                    (cfg.solve_phases, cfg.seed),
+                    &self.mpc_ids,
+                ),
             )?);
         }
         Ok(readings)

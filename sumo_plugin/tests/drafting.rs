@@ -56,6 +56,7 @@ fn in_process(cfg: &Config, drafting: bool) -> (LeaderRun, FollowerRun, Option<L
         free_speed_kmh,
         max_speed_kmh,
         mpc,
+        ..
     }) = cfg.types.get("truck_follower")
     else {
         panic!("flat10_drafting.toml: truck_follower is an mpc type");
