@@ -12,9 +12,11 @@
 //! - [`plugin`]: the public names of the three at their old path;
 //! - [`bench`]: the many-truck benchmark on the long-haul network;
 //! - [`paired`]: two scenario files on the same seeds, the saving with its interval;
+//! - [`brake_rule`]: issue 12's 1.3x brake-energy rule against each follower's own leader;
 //! - [`solve_phase`]: the schedule of the MPC followers' solve phases.
 
 pub mod bench;
+pub mod brake_rule;
 pub mod config;
 mod controlled;
 mod ffi;

@@ -14,6 +14,8 @@ use anyhow::{bail, Context};
 use leadpredict::sysid::stats::{paired_mean, PairedMean};
 use serde::Serialize;
 
+use crate::brake_rule::{self, BrakeRule, Braking};
+
 /// What one run contributes: the MPC followers' fuel and cut-ins.
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct RunFigures {
@@ -22,6 +24,8 @@ pub struct RunFigures {
     /// Cut-ins the MPC followers saw, summed.
     pub cut_ins: usize,
     pub collisions: usize,
+    /// Issue 12's 1.3x brake-energy rule over the run's MPC followers.
+    pub brake_rule: BrakeRule,
 }
 
 #[derive(Debug, Clone, Copy, Serialize)]
@@ -84,6 +88,16 @@ pub fn read_figures(summary: &Path) -> anyhow::Result<RunFigures> {
             summary.display()
         );
     }
+    let braking: Vec<Braking> = trucks
+        .iter()
+        .map(|t| Braking {
+            id: t["id"].as_str().unwrap_or_default().to_string(),
+            mpc: t["controller"] == "mpc",
+            brake_energy_kj: t["brake_energy_kj"].as_f64().unwrap_or(f64::NAN),
+            cut_ins: t["cut_ins"].as_array().map_or(0, Vec::len),
+            main_leader: t["main_leader"].as_str().map(str::to_string),
+        })
+        .collect();
     let mut fuel = 0.0;
     let mut cut_ins = 0;
     for t in &followers {
@@ -100,6 +114,7 @@ pub fn read_figures(summary: &Path) -> anyhow::Result<RunFigures> {
         followers_fuel_g: fuel,
         cut_ins,
         collisions: v["collisions"].as_array().map_or(0, Vec::len),
+        brake_rule: brake_rule::check(&braking),
     })
 }
 
@@ -194,6 +209,10 @@ fn write(study: &PairedStudy, out: &Path) -> anyhow::Result<()> {
         "treatment_cut_ins",
         "baseline_collisions",
         "treatment_collisions",
+        "baseline_brake_rule_over",
+        "treatment_brake_rule_over",
+        "baseline_brake_rule_checked",
+        "treatment_brake_rule_checked",
     ])?;
     for r in &study.seeds {
         w.write_record([
@@ -205,6 +224,10 @@ fn write(study: &PairedStudy, out: &Path) -> anyhow::Result<()> {
             r.treatment.cut_ins.to_string(),
             r.baseline.collisions.to_string(),
             r.treatment.collisions.to_string(),
+            r.baseline.brake_rule.over.to_string(),
+            r.treatment.brake_rule.over.to_string(),
+            r.baseline.brake_rule.checked.to_string(),
+            r.treatment.brake_rule.checked.to_string(),
         ])?;
     }
     w.flush()?;
@@ -220,10 +243,14 @@ pub fn print(study: &PairedStudy) {
         "baseline  {}\ntreatment {}",
         study.baseline, study.treatment
     );
-    println!("seed  baseline g  treatment g   saving  cut-ins b/t  collisions b/t");
+    println!(
+        "seed  baseline g  treatment g   saving  cut-ins b/t  collisions b/t  over {}x leader's braking b/t",
+        brake_rule::MAX_RATIO
+    );
+    let rule = |b: &BrakeRule| format!("{}/{}", b.over, b.checked);
     for r in &study.seeds {
         println!(
-            "{:4} {:11.0} {:12.0} {:7.2} %  {:5} / {:<5} {:4} / {}",
+            "{:4} {:11.0} {:12.0} {:7.2} %  {:5} / {:<5} {:4} / {:<4}       {:>5} / {}",
             r.seed,
             r.baseline.followers_fuel_g,
             r.treatment.followers_fuel_g,
@@ -231,9 +258,27 @@ pub fn print(study: &PairedStudy) {
             r.baseline.cut_ins,
             r.treatment.cut_ins,
             r.baseline.collisions,
-            r.treatment.collisions
+            r.treatment.collisions,
+            rule(&r.baseline.brake_rule),
+            rule(&r.treatment.brake_rule)
         );
     }
+    let total = |arm: fn(&PairedSeed) -> &BrakeRule| {
+        let rules: Vec<&BrakeRule> = study.seeds.iter().map(arm).collect();
+        let sum = |f: fn(&BrakeRule) -> usize| rules.iter().map(|b| f(b)).sum::<usize>();
+        format!(
+            "{} of {} followers ({} excepted for a cut-in)",
+            sum(|b| b.over),
+            sum(|b| b.checked),
+            sum(|b| b.cut_in_excepted)
+        )
+    };
+    println!(
+        "braking over {}x their own leader's: baseline {}, treatment {}",
+        brake_rule::MAX_RATIO,
+        total(|r| &r.baseline.brake_rule),
+        total(|r| &r.treatment.brake_rule)
+    );
     match &study.saving {
         Some(p) => println!(
             "saving over {} seeds: mean {:.2} %, 95 % interval [{:.2}, {:.2}] %, std {:.2} points",
@@ -269,14 +314,20 @@ mod tests {
         std::fs::write(
             &path,
             r#"{"collisions": [{}], "trucks": [
-                {"id": "a", "controller": "cc", "fuel_model_g": 1000.0, "cut_ins": [{}]},
-                {"id": "b", "controller": "mpc", "fuel_model_g": 200.0, "cut_ins": [{}, {}]},
-                {"id": "c", "controller": "mpc", "fuel_model_g": 300.5, "cut_ins": []}]}"#,
+                {"id": "a", "controller": "cc", "fuel_model_g": 1000.0, "cut_ins": [{}],
+                 "brake_energy_kj": 100.0},
+                {"id": "b", "controller": "mpc", "fuel_model_g": 200.0, "cut_ins": [{}, {}],
+                 "brake_energy_kj": 900.0, "main_leader": "a"},
+                {"id": "c", "controller": "mpc", "fuel_model_g": 300.5, "cut_ins": [],
+                 "brake_energy_kj": 150.0, "main_leader": "a"}]}"#,
         )
         .unwrap();
         let f = read_figures(&path).unwrap();
         assert_eq!(f.followers_fuel_g, 500.5);
         assert_eq!((f.cut_ins, f.collisions), (2, 1));
+        // c brakes 1.5x a; b is excepted for its cut-ins.
+        let r = f.brake_rule;
+        assert_eq!((r.checked, r.over, r.cut_in_excepted), (1, 1, 1));
         std::fs::write(&path, r#"{"trucks": [{"id": "a", "controller": "cc"}]}"#).unwrap();
         let e = read_figures(&path).unwrap_err().to_string();
         assert!(

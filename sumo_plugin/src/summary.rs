@@ -1,6 +1,7 @@
 //! What a run reports: per-truck results ([`TruckSummary`], with the gap and cut-in statistics of
 //! [`GapStats`]), the run's [`Timing`], and their files (`summary.json`, `trucks.csv`).
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use serde::Serialize;
@@ -36,6 +37,9 @@ pub struct TruckSummary {
     /// Smallest gap / own speed while above 5 m/s [s].
     pub min_time_gap_s: Option<f64>,
     pub leader_changes: u32,
+    /// The vehicle seen ahead in radar range the longest: a platoon member's own leader (the
+    /// string-stability rule of `brake_rule` compares against it).
+    pub main_leader: Option<String>,
     /// Safe distance of an MPC follower [m] (`min_gap_fraction` x `desired_gap_m`).
     pub safe_gap_m: Option<f64>,
     /// Radar target changes that put a vehicle ahead closer than the safe distance.
@@ -174,6 +178,8 @@ pub struct GapStats {
     gap_time_sum: f64,
     gap_time: f64,
     time_gap_min: f64,
+    /// Time in radar range per vehicle ahead [s].
+    time_behind: BTreeMap<String, f64>,
 }
 
 impl GapStats {
@@ -190,6 +196,7 @@ impl GapStats {
             gap_min: f64::INFINITY,
             gap_time_sum: 0.0,
             gap_time: 0.0,
+            time_behind: BTreeMap::new(),
             time_gap_min: f64::INFINITY,
         }
     }
@@ -220,6 +227,12 @@ impl GapStats {
             }
         }
         if let Some(l) = &leader {
+            match self.time_behind.get_mut(l.id) {
+                Some(time) => *time += dt,
+                None => {
+                    self.time_behind.insert(l.id.to_string(), dt);
+                }
+            }
             self.gap_min = self.gap_min.min(l.gap_m);
             self.gap_time_sum += l.gap_m * dt;
             self.gap_time += dt;
@@ -250,6 +263,15 @@ impl GapStats {
         summary.mean_gap_m = (self.gap_time > 0.0).then(|| self.gap_time_sum / self.gap_time);
         summary.min_time_gap_s = finite(self.time_gap_min);
         summary.leader_changes = self.leader_changes;
+        // The longest; a tie goes to the first id.
+        summary.main_leader = self
+            .time_behind
+            .iter()
+            .fold(None::<(&String, f64)>, |best, (id, &time)| match best {
+                Some((_, t)) if t >= time => best,
+                _ => Some((id, time)),
+            })
+            .map(|(id, _)| id.clone());
         summary.safe_gap_m = self.safe_gap_m;
         summary.cut_ins = self.cut_ins.clone();
         summary.min_gap_outside_cut_ins_m = finite(self.gap_min_outside_cut_ins);
@@ -332,6 +354,31 @@ mod tests {
         assert_eq!(s.max_closing_below_safe_mps, Some(3.0));
         assert_eq!(s.mean_gap_m, Some((8.0 + 10.0 + 13.0 + 11.0) / 4.0));
         assert_eq!(s.min_time_gap_s, Some(8.0 / 20.0));
+        assert_eq!(s.main_leader.as_deref(), Some("car"));
+    }
+
+    #[test]
+    fn the_main_leader_is_the_vehicle_followed_longest() {
+        let mut g = GapStats::new(Some(12.0));
+        let seen = |id| {
+            Some(Sighting {
+                id,
+                gap_m: 30.0,
+                relative_speed_mps: 0.0,
+            })
+        };
+        // 3 s behind the platoon's truck, 2 s behind a car that cut in, then the truck again.
+        for k in 0..7 {
+            let id = if (3..5).contains(&k) { "car" } else { "p1_0" };
+            g.record(k as f64, 1.0, 20.0, seen(id), k == 0 || k == 3 || k == 5);
+        }
+        let mut s = TruckSummary::default();
+        g.fill(&mut s);
+        assert_eq!(s.main_leader.as_deref(), Some("p1_0"));
+        assert_eq!(s.leader_changes, 3);
+        let mut none = TruckSummary::default();
+        GapStats::new(None).fill(&mut none);
+        assert_eq!(none.main_leader, None);
     }
 
     #[test]

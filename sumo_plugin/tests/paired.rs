@@ -38,6 +38,15 @@ fn a_scenario_paired_with_itself_saves_nothing_on_every_seed_and_seeds_differ() 
             "seed {k}: not paired"
         );
         assert_eq!(seed["saving"].as_f64().unwrap(), 0.0);
+        assert_eq!(
+            seed["baseline"]["brake_rule"], seed["treatment"]["brake_rule"],
+            "seed {k}: the brake rule is not paired"
+        );
+        // Within 60 s five of hilly20's six MPC followers depart (p3_1 at 92 s), each 2.2 s
+        // behind a truck of its platoon: each is checked against it or excepted for a cut-in.
+        let rule = &seed["baseline"]["brake_rule"];
+        let counted = rule["checked"].as_u64().unwrap() + rule["cut_in_excepted"].as_u64().unwrap();
+        assert_eq!(counted, 5, "{rule}");
     }
     assert_ne!(
         fuel(0, "baseline"),
@@ -52,6 +61,7 @@ fn a_scenario_paired_with_itself_saves_nothing_on_every_seed_and_seeds_differ() 
     );
     assert!(out.path().join("paired.csv").is_file());
     assert!(stdout.contains("saving over 2 seeds"), "{stdout}");
+    assert!(stdout.contains("braking over 1.3x"), "{stdout}");
     // A bad seed list is refused before anything runs.
     let bad = Command::new(env!("CARGO_BIN_EXE_leadpredict-sumo"))
         .arg("paired")
