@@ -51,7 +51,8 @@ pub use config::MpcConfig;
 pub use plan::Plan;
 use plan::{sample_trajectory, Forces, PendingSolve};
 pub use qp::{
-    CrossCheck, Grid, MpcQp, MpcWeights, QpInstance, QpPlan, QpResult, QpSettings, QpStatus,
+    CrossCheck, FuelPrice, Grid, MpcQp, MpcWeights, QpInstance, QpPlan, QpResult, QpSettings,
+    QpStatus,
 };
 pub use safety::FallbackReason;
 use safety::Sighting;

@@ -38,6 +38,7 @@
 //! fast configuration switches refinement off ([`QpSettings::refine_kkt`]), halving the step.
 
 mod fast;
+mod fuel_price;
 mod grid;
 mod problem;
 mod riccati;
@@ -54,6 +55,8 @@ use crate::road::Road;
 use crate::vehicle::TruckParams;
 
 use grid::OnGrid;
+pub use fuel_price::FuelPrice;
+use fuel_price::FuelPricer;
 pub use grid::{Grid, QpInstance};
 pub use problem::MpcWeights;
 use problem::{Layout, BR, E, FP, V, Z};
@@ -158,6 +161,7 @@ pub struct MpcQp {
     grid: Grid,
     settings: QpSettings,
     params: TruckParams,
+    pricer: FuelPricer,
     stagewise_first: bool,
     fast_first: bool,
     stagewise: FollowerIpm,
@@ -170,11 +174,13 @@ impl MpcQp {
         let n = grid.steps();
         let stagewise = new_ipm(settings.max_iter);
         let stagewise_first = settings.stagewise;
+        let pricer = FuelPricer::new(settings.weights.fuel_price, &params);
         MpcQp {
             grid,
             settings,
             stagewise_first,
             stagewise,
+            pricer,
             params,
             fast_first: true,
             fast: Persistent::new(n, Layout::FAST),

@@ -19,8 +19,9 @@
 //!
 //! Cost (every running term weighted by its step length, so a coarse grid approximates the same
 //! integral):
-//! - fuel: engine work `w_fuel h Fp vbar`, linear in `Fp` from the engine drag `Fp = -D` (fuel
-//!   cut-off) up: the fuel map is close to one line in torque from the motoring torque to the
+//! - fuel: `w_fuel h (lin Fp + quad Fp^2)`, the truck's fuel map fitted per stage in the gear at
+//!   the nominal speed (`qp::fuel_price`; with `fuel_price = "work"` engine work `h Fp vbar`),
+//!   from the engine drag `Fp = -D` (fuel cut-off) up: the fuel map is close to one line in torque from the motoring torque to the
 //!   loads a truck cruises at (a Willans line; at zero torque it burns the fuel of overcoming its
 //!   own friction, `vehicle::fuel_map`), so holding zero torque instead of coasting on the drag
 //!   costs fuel, and braking beyond the drag (`B`) saves none;
@@ -37,6 +38,7 @@ use serde::{Deserialize, Serialize};
 use crate::check::{self, FieldError};
 use crate::road::Road;
 
+use super::fuel_price::{ForcePrice, FuelPrice};
 use super::grid::{OnGrid, QpInstance};
 use super::MpcQp;
 
@@ -124,6 +126,9 @@ pub struct MpcWeights {
     /// `gap / (1 + tau / gap_trust_s)` (the terminal gap weight likewise at the horizon end).
     /// A predicted position far ahead is uncertain and will be re-planned anyway. 0: no fading.
     pub gap_trust_s: f64,
+    /// How engine force is priced (see `qp::fuel_price`): `map` (the default) fuel from the
+    /// truck's map, convex in force per gear; `work` the thesis' engine work `vbar Fp`.
+    pub fuel_price: FuelPrice,
 }
 
 impl Default for MpcWeights {
@@ -140,6 +145,7 @@ impl Default for MpcWeights {
             terminal_speed: 50.0,
             terminal_gap: 5.0,
             gap_trust_s: 10.0,
+            fuel_price: FuelPrice::default(),
         }
     }
 }
@@ -207,6 +213,8 @@ pub(super) struct Stage {
     pub(super) drag: f64,
     /// Retarder plus service brake [kN].
     pub(super) b_max: f64,
+    /// Price of `Fp` per second (`qp::fuel_price`).
+    pub(super) price: ForcePrice,
 }
 
 impl MpcQp {
@@ -256,6 +264,7 @@ impl MpcQp {
                 f_max: p.max_traction_force(vbar) / 1000.0,
                 drag: (-p.k_e(gear) * p.coast_torque(vbar, gear)).max(0.0) / 1000.0,
                 b_max: p.max_brake_force(vbar) / 1000.0,
+                price: self.pricer.price(p, gear, vbar),
             });
             s = s_next;
         }
@@ -421,9 +430,13 @@ impl MpcQp {
             }
 
             // --- Cost.
-            q[x(k, FP)] += w.fuel * h * sg.vbar;
+            q[x(k, FP)] += w.fuel * h * sg.price.lin;
             q[x(k, BR)] += w.brake * h * sg.vbar;
-            p.push_sym(x(k, FP), x(k, FP), 2.0 * w.regularisation * h);
+            p.push_sym(
+                x(k, FP),
+                x(k, FP),
+                2.0 * (w.regularisation + w.fuel * sg.price.quad) * h,
+            );
             p.push_sym(x(k, BR), x(k, BR), 2.0 * w.brake_quad * h);
             let (wg, wv) = self.node_weights(k);
             p.push_sym(x(k, Z), x(k, Z), 2.0 * wg);

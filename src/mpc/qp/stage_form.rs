@@ -100,11 +100,11 @@ impl MpcQp {
             // Cost, term by term as in `assemble`.
             let ws = self.smooth_weight(k);
             s.r_mat = SMatrix::from_diagonal(&SVector::<f64, 2>::new(
-                2.0 * w.regularisation * h,
+                2.0 * (w.regularisation + w.fuel * sg.price.quad) * h,
                 2.0 * w.brake_quad * h,
             )) + net * net.transpose() * (2.0 * ws);
             s.s_mat.set_column(SW, &(net * (-2.0 * ws)));
-            s.r_vec = SVector::<f64, 2>::new(w.fuel * h * sg.vbar, w.brake * h * sg.vbar);
+            s.r_vec = SVector::<f64, 2>::new(w.fuel * h * sg.price.lin, w.brake * h * sg.vbar);
             let (wg, wv) = self.node_weights(k);
             let w_next = if k + 1 < n {
                 2.0 * self.smooth_weight(k + 1)
