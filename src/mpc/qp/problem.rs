@@ -95,7 +95,12 @@ impl Layout {
 pub struct MpcWeights {
     /// Per kJ of traction work (the fuel proxy). 1 by definition: the other weights are relative.
     pub fuel: f64,
-    /// Per kJ of brake work: braking throws away energy bought with fuel earlier.
+    /// Per kJ of brake work: braking throws away energy bought with fuel earlier. 1: with the
+    /// map's fuel price (whose unit is the fuel of a kJ of cruise work) a kJ braked away costs
+    /// the fuel that bought it, so the QP lets the gap shrink towards the safe gap on a descent
+    /// rather than brake to hold it (long_haul_lacc 0.3 -> 1: follower brake energy 67.0 -> 52.1
+    /// MJ with perfect information, every mode's fuel 0.1-0.5 % lower; tuned there, on
+    /// long_haul_cc and the zoo's tune logs).
     pub brake: f64,
     /// Quadratic brake force term [kJ / (kN^2 s)], keeps braking spread rather than peaky.
     pub brake_quad: f64,
@@ -135,7 +140,7 @@ impl Default for MpcWeights {
     fn default() -> Self {
         MpcWeights {
             fuel: 1.0,
-            brake: 0.3,
+            brake: 1.0,
             brake_quad: 0.05,
             gap: 0.5,
             smooth: 4.0,
