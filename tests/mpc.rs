@@ -4,7 +4,7 @@ use std::sync::Arc;
 
 use leadpredict::control::{ControllerKind, CruiseControl, SetSpeeds, TargetController};
 use leadpredict::follow::FollowerController;
-use leadpredict::mpc::{FallbackReason, MpcConfig, MpcFollower};
+use leadpredict::mpc::{FallbackReason, FuelPrice, MpcConfig, MpcFollower};
 use leadpredict::predict::{ConstantSpeed, PerfectInformation, Predictor};
 use leadpredict::road::{Road, RoadBuilder};
 use leadpredict::sensor::SensorConfig;
@@ -194,6 +194,31 @@ fn follows_on_hills_without_collision_and_perfect_information_saves_fuel() {
         "fast vs full resolution fuel: {:+.3} %",
         100.0 * rel
     );
+}
+
+/// The QP priced with the truck's own fuel map (the default) burns no more than the same QP
+/// priced with engine work, behind the same leader with the same (perfect) prediction: the map
+/// price is the cost the truck really pays, the work price a proxy that is blind to the map's
+/// convexity. Tolerance 0.1 %, the QP's resolution (see the coarse-grid check above).
+#[test]
+fn the_fuel_map_price_burns_no_more_than_the_work_price() {
+    let road = Arc::new(hilly_road());
+    let clk = clock(3000.0, road.length() - 500.0);
+    let leader = cc_leader(&road, &clk);
+    let sensors = SensorConfig::default();
+    let map = MpcConfig::default();
+    assert_eq!(map.weights.fuel_price, FuelPrice::Map);
+    let mut work = MpcConfig::default();
+    work.weights.fuel_price = FuelPrice::Work;
+    let (run_map, mpc_m) = follow(&road, &leader, map, perfect(&leader), &sensors, &clk);
+    let (run_work, mpc_w) = follow(&road, &leader, work, perfect(&leader), &sensors, &clk);
+    eprintln!("{}", describe("map price", &run_map, &mpc_m));
+    eprintln!("{}", describe("work price", &run_work, &mpc_w));
+    for run in [&run_map, &run_work] {
+        assert_eq!(run.totals.collisions, 0);
+    }
+    let rel = fuel_per_km(&run_map) / fuel_per_km(&run_work) - 1.0;
+    assert!(rel < 1e-3, "map vs work price: {:+.3} %", 100.0 * rel);
 }
 
 /// A leader that cruises, then brakes at a constant deceleration to a stop.
