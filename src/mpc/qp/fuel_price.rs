@@ -188,6 +188,12 @@ mod tests {
     fn the_work_price_is_the_nominal_speed() {
         let p = presets::vecto40t();
         let pr = FuelPricer::new(FuelPrice::Work, &p).price(&p, 11, 21.0);
-        assert_eq!(pr, ForcePrice { lin: 21.0, quad: 0.0 });
+        assert_eq!(
+            pr,
+            ForcePrice {
+                lin: 21.0,
+                quad: 0.0
+            }
+        );
     }
 }

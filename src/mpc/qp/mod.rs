@@ -54,9 +54,9 @@ use serde::Serialize;
 use crate::road::Road;
 use crate::vehicle::TruckParams;
 
-use grid::OnGrid;
 pub use fuel_price::FuelPrice;
 use fuel_price::FuelPricer;
+use grid::OnGrid;
 pub use grid::{Grid, QpInstance};
 pub use problem::MpcWeights;
 use problem::{Layout, BR, E, FP, V, Z};
