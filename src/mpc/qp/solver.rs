@@ -2,7 +2,8 @@
 //!
 //!
 //! The sparsity patterns of `P` and `A` are built once per problem; later instances only
-//! overwrite numbers (`update_A`, `update_q`, `update_b`; `P` is constant), so clarabel keeps its
+//! overwrite numbers (`update_P`, `update_A`, `update_q`, `update_b`; `P` moves with the fuel
+//! map's price per stage, see `qp::fuel_price`), so clarabel keeps its
 //! equilibration, its KKT structure and the symbolic (AMD) factorisation. Clarabel 0.10 is an
 //! interior-point solver without a warm start from a previous primal-dual point, so there is none.
 
@@ -98,7 +99,7 @@ impl Persistent {
 }
 
 /// Updates the persistent solver with new data (or builds it on the first call, or when the
-/// pattern does not match) and solves. `P` is the same for every instance of a layout.
+/// pattern does not match) and solves.
 pub(super) fn solve_assembled(
     ps: &mut Persistent,
     settings: &QpSettings,
@@ -106,9 +107,13 @@ pub(super) fn solve_assembled(
     asm: &Assembled,
 ) -> (QpStatus, u32, Solution) {
     let updated = match (&mut ps.solver, &ps.a_pattern, &ps.p_pattern) {
-        (Some(solver), Some(ap), Some(_)) if ap.slot.len() == asm.a.v.len() => {
+        (Some(solver), Some(ap), Some(pp))
+            if ap.slot.len() == asm.a.v.len() && pp.slot.len() == asm.p.v.len() =>
+        {
             let a_nz = ap.values(&asm.a.v);
-            solver.update_A(&a_nz).is_ok()
+            let p_nz = pp.values(&asm.p.v);
+            solver.update_P(&p_nz).is_ok()
+                && solver.update_A(&a_nz).is_ok()
                 && solver.update_q(&asm.q).is_ok()
                 && solver.update_b(&asm.b).is_ok()
         }
