@@ -114,13 +114,10 @@ fn long_haul_cc_is_safe_and_better_information_saves_fuel() {
     assert_safe_and_ordered(report("long_haul_cc"));
 }
 
-/// The thesis reaches 2.0 % of the 3.6 % perfect-information saving (Table 5.3): 0.56.
+/// The thesis reaches 2.0 % of the 3.6 % perfect-information saving (Table 5.3): 0.56; issue 12
+/// asks 0.80 on this scenario.
 #[test]
-fn long_haul_lacc_predictor_reaches_the_thesis_fraction_of_the_perfect_saving() {
+fn long_haul_lacc_predictor_reaches_issue_12s_fraction_of_the_perfect_saving() {
     let r = report("long_haul_lacc");
-    assert!(
-        r.savings_fraction_of_perfect >= 2.0 / 3.6,
-        "{}",
-        describe(r)
-    );
+    assert!(r.savings_fraction_of_perfect >= 0.80, "{}", describe(r));
 }
