@@ -97,10 +97,10 @@ pub struct MpcWeights {
     pub fuel: f64,
     /// Per kJ of brake work: braking throws away energy bought with fuel earlier. 1: with the
     /// map's fuel price (whose unit is the fuel of a kJ of cruise work) a kJ braked away costs
-    /// the fuel that bought it, so the QP lets the gap shrink towards the safe gap on a descent
-    /// rather than brake to hold it (long_haul_lacc 0.3 -> 1: follower brake energy 67.0 -> 52.1
-    /// MJ with perfect information, every mode's fuel 0.1-0.5 % lower; tuned there, on
-    /// long_haul_cc and the zoo's tune logs).
+    /// the fuel that bought it (0.3 priced it at a third of that). Measured with the map price,
+    /// 0.3 -> 1 on long_haul_lacc: brake energy 55.4 -> 54.5 MJ with the predictor, 53.0 -> 52.1
+    /// with perfect information, their fuel -0.19 / -0.15 %, constant speed +0.02 %; fraction of
+    /// perfect 0.78 -> 0.81 (0.6: 0.79). Tuned there, on long_haul_cc and the zoo's tune logs.
     pub brake: f64,
     /// Quadratic brake force term [kJ / (kN^2 s)], keeps braking spread rather than peaky.
     pub brake_quad: f64,
