@@ -247,6 +247,43 @@ int lp_vehicle_set_lane_change_mode(const char* veh, int mode) {
     return guarded("Vehicle.setLaneChangeMode", [&] { api::Vehicle::setLaneChangeMode(veh, mode); });
 }
 
+int lp_vehicle_lane_state(const char* veh, int* lane_index, int* route_index, double* lane_pos) {
+    return guarded("Vehicle lane state", [&] {
+        *lane_index = api::Vehicle::getLaneIndex(veh);
+        *route_index = api::Vehicle::getRouteIndex(veh);
+        *lane_pos = api::Vehicle::getLanePosition(veh);
+    });
+}
+
+int lp_vehicle_change_lane(const char* veh, int lane_index, double duration) {
+    return guarded("Vehicle.changeLane", [&] { api::Vehicle::changeLane(veh, lane_index, duration); });
+}
+
+int lp_vehicle_side_leader(const char* veh, int left, int* found, const char** leader) {
+    return guarded("Vehicle.getNeighbors", [&] {
+        // Bit 0: the right lane (0: the left one), bit 1: leaders (0: followers).
+        const auto all = api::Vehicle::getNeighbors(veh, (left ? 0 : 1) | 2);
+        const std::pair<std::string, double>* nearest = nullptr;
+        for (const auto& n : all) {
+            if (nearest == nullptr || n.second < nearest->second) nearest = &n;
+        }
+        *found = nearest == nullptr ? 0 : 1;
+        put_string(nearest == nullptr ? std::string() : nearest->first, leader);
+    });
+}
+
+int lp_vehicle_set_speed_factor(const char* veh, double factor) {
+    return guarded("Vehicle.setSpeedFactor", [&] { api::Vehicle::setSpeedFactor(veh, factor); });
+}
+
+int lp_vehicle_set_parameter(const char* veh, const char* key, const char* value) {
+    return guarded("Vehicle.setParameter", [&] { api::Vehicle::setParameter(veh, key, value); });
+}
+
+int lp_lane_max_speed(const char* lane, double* out) {
+    return guarded("Lane.getMaxSpeed", [&] { *out = api::Lane::getMaxSpeed(lane); });
+}
+
 int lp_lane_length(const char* lane, double* out) {
     return guarded("Lane.getLength", [&] { *out = api::Lane::getLength(lane); });
 }

@@ -70,6 +70,17 @@ int lp_vehicle_follower_gap(const char* veh, double range, int* found, double* g
 int lp_vehicle_set_speed(const char* veh, double speed);
 int lp_vehicle_set_speed_mode(const char* veh, int mode);
 int lp_vehicle_set_lane_change_mode(const char* veh, int mode);
+/* Lane index (0 = rightmost) and, in one call, the route index and lane position [m]. */
+int lp_vehicle_lane_state(const char* veh, int* lane_index, int* route_index, double* lane_pos);
+/* Asks SUMO to change to lane `lane_index` within `duration` s (the lane-change mode decides how safe). */
+int lp_vehicle_change_lane(const char* veh, int lane_index, double duration);
+/* The nearest vehicle ahead in the lane to the left (`left` = 1) or right (0): *found = 0 when none;
+ * else its id (SUMO's getNeighbors with the leaders bit). */
+int lp_vehicle_side_leader(const char* veh, int left, int* found, const char** leader);
+int lp_vehicle_set_speed_factor(const char* veh, double factor);
+/* A vehicle parameter, e.g. "laneChangeModel.lcSpeedGain". */
+int lp_vehicle_set_parameter(const char* veh, const char* key, const char* value);
+int lp_lane_max_speed(const char* lane, double* out);
 
 int lp_lane_length(const char* lane, double* out);
 /* Lane shape as x, y, z triples (`*n_points` points; z is 0 when the network has none). */

@@ -39,6 +39,7 @@ use leadpredict::vehicle::{presets, TruckParams};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use crate::overtake::Overtake;
 use crate::solve_phase::SolvePhases;
 
 #[derive(Debug, Error)]
@@ -343,6 +344,9 @@ pub struct Config {
     /// vTypes SUMO drives on purpose; a vType of the simulation in neither list is warned about.
     #[serde(default)]
     pub sumo_driven: Vec<String>,
+    /// Which controlled types change lanes (crate::overtake): `true`, `false` or a list.
+    #[serde(default)]
+    pub overtake: Overtake,
     /// Where the file was read from (resolves `sumocfg`).
     #[serde(skip)]
     pub source: PathBuf,
@@ -417,6 +421,13 @@ impl Config {
                 check::in_range("mass_kg", m, MASS_KG.0, MASS_KG.1)
                     .map_err(|e| at("mass_kg", e.message))?;
             }
+        }
+        let controlled: Vec<&str> = cfg.types.keys().map(String::as_str).collect();
+        if let Some(bad) = cfg.overtake.unknown(&controlled).first() {
+            return Err(invalid(format!(
+                "overtake lists `{bad}`, which is not a controlled type (controlled: {})",
+                controlled.join(", ")
+            )));
         }
         for (id, control) in &cfg.types {
             control.validate().map_err(|e| field(in_type(id, e)))?;

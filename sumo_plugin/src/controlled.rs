@@ -11,6 +11,7 @@ use leadpredict::sensor::{GpsReading, RadarReading, Sensors};
 use leadpredict::units;
 use leadpredict::vehicle::{Command, Drafting, StepReport, Truck};
 
+use crate::overtake::LaneChanges;
 use crate::route::RouteGeometry;
 use crate::solve_phase::SolvePhases;
 use crate::summary::{thread_cpu_s, GapStats, Sighting, TruckSummary};
@@ -107,6 +108,8 @@ pub(crate) struct Controlled {
     pub drafting: Option<Drafting>,
     /// Radar targets seen so far (the random solve phase is drawn per target).
     targets: u32,
+    /// Lane policy and lane changes (None: SUMO's lanes untouched and not counted).
+    pub lanes: Option<LaneChanges>,
 }
 
 impl Controlled {
@@ -148,6 +151,7 @@ impl Controlled {
             pending_cpu_s: 0.0,
             drafting: None,
             targets: 0,
+            lanes: None,
         }
     }
 
@@ -164,7 +168,7 @@ impl Controlled {
     /// (`new_followers` counts the followers started so far; with the schedule, the run's seed).
     pub fn read(
         &mut self,
-        sumo: &Sumo,
+        sumo: &mut Sumo,
         id: &str,
         (t, dt): (f64, f64),
         radar_range_m: f64,
@@ -199,6 +203,17 @@ impl Controlled {
         }
         let leader_id = leader.as_ref().map(|l| l.id.clone());
         let new_target = leader_id != self.leader;
+        if let Some(lanes) = &mut self.lanes {
+            lanes.step(
+                sumo,
+                id,
+                (state.on_junction, self.truck.s, v_sumo),
+                (leader.as_ref(), new_target),
+                &self.geometry,
+                radar_range_m,
+                dt,
+            )?;
+        }
         let sighting = leader
             .as_ref()
             .zip(truth)
@@ -351,6 +366,10 @@ impl Controlled {
             ..TruckSummary::default()
         };
         self.gaps.fill(&mut s);
+        if let Some(lanes) = &self.lanes {
+            s.lane_changes = lanes.lane_changes;
+            s.behind_slower_s = lanes.behind_slower_s;
+        }
         if let Brain::Mpc(m) = &mut self.brain.inner {
             m.retire_follower();
             let times = m.solve_times_ms();

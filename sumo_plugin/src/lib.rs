@@ -12,12 +12,14 @@
 //! - [`plugin`]: the public names of the three at their old path;
 //! - [`bench`]: the many-truck benchmark on the long-haul network;
 //! - [`paired`]: two scenario files on the same seeds, the saving with its interval;
-//! - [`solve_phase`]: the schedule of the MPC followers' solve phases.
+//! - [`solve_phase`]: the schedule of the MPC followers' solve phases;
+//! - [`overtake`]: lane changes of the controlled trucks (SUMO's lane-change model, our speed).
 
 pub mod bench;
 pub mod config;
 mod controlled;
 mod ffi;
+pub mod overtake;
 pub mod paired;
 pub mod plugin;
 pub mod route;

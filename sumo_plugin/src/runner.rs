@@ -503,6 +503,7 @@ impl<'a> Run<'a> {
                 self.t,
             );
             controlled.drafting = cfg.drafting.then(Drafting::default);
+            controlled.lanes = Some(crate::overtake::for_type(cfg, &controlled.vtype, control));
             self.active.insert(id, controlled);
         }
         Ok(())
@@ -514,7 +515,7 @@ impl<'a> Run<'a> {
         let mut readings = Vec::with_capacity(self.active.len());
         for (id, c) in self.active.iter_mut() {
             readings.push(c.read(
-                &self.sumo,
+                &mut self.sumo,
                 id,
                 (self.t, self.dt),
                 cfg.radar_range_m,

@@ -62,6 +62,10 @@ pub struct TruckSummary {
     pub sumo_speed_overrides: u32,
     /// Steps in which the plugin's safety layer overrode the controller.
     pub safety_interventions: u32,
+    /// Lane changes, and time close behind traffic slower than the set speed [s]
+    /// (crate::overtake).
+    pub lane_changes: u32,
+    pub behind_slower_s: f64,
 }
 
 /// A vehicle that became the radar target closer than the safe distance.

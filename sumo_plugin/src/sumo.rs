@@ -385,6 +385,54 @@ impl Sumo {
         check(unsafe { ffi::lp_vehicle_set_lane_change_mode(id.as_ptr(), mode) })
     }
 
+    /// Lane index (0: rightmost), route index and lane position [m] of `veh`, in one call.
+    pub fn lane_state(&self, veh: &str) -> Result<(i32, i32, f64)> {
+        let id = c(veh)?;
+        let (mut lane, mut index, mut pos) = (0, 0, 0.0);
+        // SAFETY: valid C string and out pointers.
+        check(unsafe { ffi::lp_vehicle_lane_state(id.as_ptr(), &mut lane, &mut index, &mut pos) })?;
+        Ok((lane, index, pos))
+    }
+
+    /// Asks SUMO to move `veh` to lane `lane_index` within `duration_s` (its lane-change mode
+    /// says whether it may force the change or waits for a safe gap).
+    pub fn change_lane(&mut self, veh: &str, lane_index: i32, duration_s: f64) -> Result<()> {
+        let id = c(veh)?;
+        // SAFETY: valid C string.
+        check(unsafe { ffi::lp_vehicle_change_lane(id.as_ptr(), lane_index, duration_s) })
+    }
+
+    /// The id of the nearest vehicle ahead in the lane to the left (`left`) or right of `veh`.
+    pub fn side_leader(&self, veh: &str, left: bool) -> Result<Option<String>> {
+        let id = c(veh)?;
+        let (mut found, mut out) = (0, std::ptr::null());
+        // SAFETY: valid pointers; `out` points into the shim's buffer on success.
+        check(unsafe { ffi::lp_vehicle_side_leader(id.as_ptr(), i32::from(left), &mut found, &mut out) })?;
+        Ok((found != 0).then(|| unsafe { owned(out) }))
+    }
+
+    pub fn set_speed_factor(&mut self, veh: &str, factor: f64) -> Result<()> {
+        let id = c(veh)?;
+        // SAFETY: valid C string.
+        check(unsafe { ffi::lp_vehicle_set_speed_factor(id.as_ptr(), factor) })
+    }
+
+    /// Sets a vehicle parameter (e.g. `laneChangeModel.lcSpeedGain`).
+    pub fn set_parameter(&mut self, veh: &str, key: &str, value: &str) -> Result<()> {
+        let (id, k, v) = (c(veh)?, c(key)?, c(value)?);
+        // SAFETY: valid C strings.
+        check(unsafe { ffi::lp_vehicle_set_parameter(id.as_ptr(), k.as_ptr(), v.as_ptr()) })
+    }
+
+    /// The lane's speed limit [m/s].
+    pub fn lane_max_speed(&self, lane: &str) -> Result<f64> {
+        let id = c(lane)?;
+        let mut out = 0.0;
+        // SAFETY: valid pointers.
+        check(unsafe { ffi::lp_lane_max_speed(id.as_ptr(), &mut out) })?;
+        Ok(out)
+    }
+
     pub fn lane_length(&self, lane: &str) -> Result<f64> {
         let id = c(lane)?;
         let mut out = 0.0;
