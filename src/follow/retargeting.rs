@@ -10,6 +10,7 @@ use super::{FollowerController, FollowerInput};
 use crate::control::{self, ControllerKind, SetSpeeds, TargetController};
 use crate::mpc::{MpcConfig, MpcFollower};
 use crate::predict;
+use crate::predict::following::{FollowingBound, FollowingSignal};
 use crate::road::Road;
 use crate::vehicle::{Command, Truck, TruckParams};
 
@@ -28,6 +29,9 @@ pub struct RetargetingMpc {
     fallback_steps: u32,
     /// Time the leader predictor had learned enough to be trusted (all followers) [s].
     trained_s: f64,
+    /// When set, every new predictor is bounded by the vehicle ahead of the target
+    /// (`predict::following`).
+    following: Option<FollowingSignal>,
 }
 
 impl RetargetingMpc {
@@ -52,6 +56,7 @@ impl RetargetingMpc {
             past_stale_plans: 0,
             fallback_steps: 0,
             trained_s: 0.0,
+            following: None,
         })
     }
 
@@ -64,12 +69,22 @@ impl RetargetingMpc {
                 leader_length_m: len,
                 ..self.config.clone()
             };
-            let predictor = predict::make(&self.predictor, Arc::clone(&self.road))
+            let mut predictor = predict::make(&self.predictor, Arc::clone(&self.road))
                 .expect("checked in RetargetingMpc::new");
+            if let Some(signal) = &self.following {
+                signal.set(None);
+                predictor = Box::new(FollowingBound::new(predictor, signal.clone()));
+            }
             let mut f = MpcFollower::new(config, predictor, Arc::clone(&self.road), &self.params);
             f.set_solve_phase(solve_phase_s);
             f
         });
+    }
+
+    /// Bounds the predictions of every later target by the vehicle ahead of it, which the host
+    /// sets in `signal` (`predict::following`).
+    pub fn set_following_signal(&mut self, signal: FollowingSignal) {
+        self.following = Some(signal);
     }
 
     /// Keeps the current follower's statistics and drops it (the truck cruises until the next

@@ -27,6 +27,7 @@ pub mod arx;
 pub mod auto;
 pub mod constant;
 pub mod ensemble;
+pub mod following;
 pub mod learned;
 pub mod perfect;
 pub mod sampled;

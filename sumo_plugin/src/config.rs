@@ -347,6 +347,10 @@ pub struct Config {
     /// Which controlled types change lanes (crate::overtake): `true`, `false` or a list.
     #[serde(default)]
     pub overtake: Overtake,
+    /// MPC followers bound their predictions by the vehicle ahead of their radar target while
+    /// the target follows it (leadpredict::predict::following).
+    #[serde(default)]
+    pub target_following: bool,
     /// Where the file was read from (resolves `sumocfg`).
     #[serde(skip)]
     pub source: PathBuf,

@@ -6,6 +6,7 @@
 use std::sync::Arc;
 
 use leadpredict::follow::{FollowerController, FollowerInput, RetargetingMpc, SafetyLayer};
+use leadpredict::predict::following::{self, AheadOfTarget, FollowingSignal};
 use leadpredict::road::Road;
 use leadpredict::sensor::{GpsReading, RadarReading, Sensors};
 use leadpredict::units;
@@ -72,6 +73,10 @@ struct StepInput {
 /// How far behind a truck SUMO is asked for a follower whose wake effect counts [m].
 const FOLLOWER_RANGE_M: f64 = 100.0;
 
+/// How far ahead of the radar target its own leader is looked for [m]: what a radar may see past
+/// a car at short range (`predict::following`); beyond the 3 s time gap at 80 km/h (67 m).
+const AHEAD_OF_TARGET_RANGE_M: f64 = 100.0;
+
 pub(crate) struct Controlled {
     pub vtype: String,
     pub control_name: &'static str,
@@ -110,6 +115,10 @@ pub(crate) struct Controlled {
     targets: u32,
     /// Lane policy and lane changes (None: SUMO's lanes untouched and not counted).
     pub lanes: Option<LaneChanges>,
+    /// An MPC follower's view of the vehicle ahead of its target (see
+    /// [`Controlled::bound_by_target_leader`]), and the time that target followed it [s].
+    following: Option<FollowingSignal>,
+    target_following_s: f64,
 }
 
 impl Controlled {
@@ -152,6 +161,19 @@ impl Controlled {
             drafting: None,
             targets: 0,
             lanes: None,
+            following: None,
+            target_following_s: 0.0,
+        }
+    }
+
+    /// An MPC follower's predictions are bounded by the vehicle ahead of its radar target while
+    /// the target follows it (`predict::following`); SUMO's leader of the target stands in for
+    /// what the radar sees past it.
+    pub fn bound_by_target_leader(&mut self) {
+        if let Brain::Mpc(m) = &mut self.brain.inner {
+            let signal = FollowingSignal::default();
+            m.set_following_signal(signal.clone());
+            self.following = Some(signal);
         }
     }
 
@@ -245,6 +267,24 @@ impl Controlled {
                 self.pending_cpu_s = 0.0;
             }
             self.leader = leader_id;
+        }
+        if let Some(signal) = &self.following {
+            let ahead = match &leader {
+                Some(l) => sumo
+                    .leader(&l.id, AHEAD_OF_TARGET_RANGE_M)?
+                    .map(|a| AheadOfTarget {
+                        t,
+                        gap_m: a.gap_m,
+                        speed_mps: a.speed_mps,
+                    }),
+                None => None,
+            };
+            if let (Some(a), Some(l)) = (&ahead, &leader) {
+                if following::is_following(a.gap_m, l.speed_mps) {
+                    self.target_following_s += dt;
+                }
+            }
+            signal.set(ahead);
         }
         let radar = self.sensors.radar(t, dt, truth);
         let gps = self.sensors.gps(self.truck.s, self.truck.v);
@@ -370,6 +410,7 @@ impl Controlled {
             s.lane_changes = lanes.lane_changes;
             s.behind_slower_s = lanes.behind_slower_s;
         }
+        s.target_following_s = self.following.as_ref().map(|_| self.target_following_s);
         if let Brain::Mpc(m) = &mut self.brain.inner {
             m.retire_follower();
             let times = m.solve_times_ms();

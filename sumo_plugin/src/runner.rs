@@ -504,6 +504,9 @@ impl<'a> Run<'a> {
             );
             controlled.drafting = cfg.drafting.then(Drafting::default);
             controlled.lanes = Some(crate::overtake::for_type(cfg, &controlled.vtype, control));
+            if cfg.target_following {
+                controlled.bound_by_target_leader();
+            }
             self.active.insert(id, controlled);
         }
         Ok(())

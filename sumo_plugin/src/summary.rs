@@ -66,6 +66,9 @@ pub struct TruckSummary {
     /// (crate::overtake).
     pub lane_changes: u32,
     pub behind_slower_s: f64,
+    /// MPC followers with `target_following`: time their radar target followed a vehicle
+    /// within 3 s (leadpredict::predict::following) [s].
+    pub target_following_s: Option<f64>,
 }
 
 /// A vehicle that became the radar target closer than the safe distance.
