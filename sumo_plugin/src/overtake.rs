@@ -308,6 +308,28 @@ mod tests {
     }
 
     #[test]
+    fn a_scenario_naming_an_uncontrolled_type_is_refused() {
+        let text = |overtake: &str| {
+            format!(
+                "sumocfg = \"x.sumocfg\"\novertake = {overtake}\n\
+                 [types.lead]\ncontroller = \"cc\"\n"
+            )
+        };
+        let file = std::path::Path::new("s.toml");
+        let cfg = Config::parse(&text("[\"lead\"]"), file).unwrap();
+        assert!(cfg.overtake.includes("lead"));
+        let e = Config::parse(&text("[\"car\"]"), file)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("s.toml") && e.contains("overtake lists `car`"),
+            "{e}"
+        );
+        let e = Config::parse(&text("1"), file).unwrap_err().to_string();
+        assert!(e.contains("expected true, false or a list"), "{e}");
+    }
+
+    #[test]
     fn slower_traffic_is_slow_and_close() {
         let at = |gap_m, speed_mps| Leader {
             id: "x".into(),

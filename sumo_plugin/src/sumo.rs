@@ -407,7 +407,9 @@ impl Sumo {
         let id = c(veh)?;
         let (mut found, mut out) = (0, std::ptr::null());
         // SAFETY: valid pointers; `out` points into the shim's buffer on success.
-        check(unsafe { ffi::lp_vehicle_side_leader(id.as_ptr(), i32::from(left), &mut found, &mut out) })?;
+        check(unsafe {
+            ffi::lp_vehicle_side_leader(id.as_ptr(), i32::from(left), &mut found, &mut out)
+        })?;
         Ok((found != 0).then(|| unsafe { owned(out) }))
     }
 

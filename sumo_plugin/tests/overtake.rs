@@ -23,11 +23,7 @@ fn scenario_dir() -> PathBuf {
 
 /// Writes the route file, .sumocfg and scenario TOML into a fresh directory; returns the TOML.
 fn write_scenario(overtake: bool) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!(
-        "lp_overtake_{}_{}",
-        std::process::id(),
-        overtake
-    ));
+    let dir = std::env::temp_dir().join(format!("lp_overtake_{}_{}", std::process::id(), overtake));
     std::fs::create_dir_all(&dir).unwrap();
     let flat10 = scenario_dir().join("flat10.rou.xml");
     // The controlled vTypes of flat10, and one slow car that keeps its lane.
