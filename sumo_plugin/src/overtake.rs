@@ -26,11 +26,14 @@ pub const WITH_LEADER_LANE_CHANGE_MODE: i32 = 1541;
 /// only, never a cap on our controller's (downhill speed control runs above the set speed).
 pub const OVERTAKE_SPEED_MODE: i32 = 95;
 
-/// LC2013's speed-gain look-ahead [s]: within it the model counts the speed it will have behind
-/// a slower vehicle it is closing on. SUMO's default 0 counts only the safe speed at the vType's
-/// 6 m/s^2 decel, which a truck 1.8 s behind a slower car (our ACC's gap) never drops to, so it
-/// would never overtake.
-pub const SPEED_GAIN_LOOKAHEAD_S: f64 = 5.0;
+/// LC2013's speed-gain look-ahead [s]: the model counts the speed it will have behind a slower
+/// vehicle when the room it has above its secure gap (about 11-15 m at 80 km/h with the vType's
+/// 6 m/s^2 decel) closes within this time at the speed difference. Our ACC holds 1.8 s (about 40
+/// m), so about 30 m of room: 20 s makes a vehicle 1.5 m/s (5 km/h) or more below the set speed
+/// worth overtaking, as a truck driver would. SUMO's default 0 counts only the secure gap, which
+/// a truck 1.8 s behind never reaches (it never overtook anything in regional26 then), and 5 s
+/// only vehicles 6 m/s slower.
+pub const SPEED_GAIN_LOOKAHEAD_S: f64 = 20.0;
 
 /// How long one lane-change request of a follower stays open [s]; it is renewed every step
 /// while the platoon leader is in another lane.
