@@ -15,6 +15,7 @@ use super::{FollowerController, FollowerInput};
 use crate::control::{self, ControllerKind, SetSpeeds, TargetController};
 use crate::mpc::{MpcConfig, MpcFollower};
 use crate::predict;
+use crate::predict::following::{FollowingBound, FollowingSignal};
 use crate::road::Road;
 use crate::vehicle::{Command, Truck, TruckParams};
 
@@ -35,6 +36,9 @@ pub struct RetargetingMpc {
     fallback_steps: u32,
     /// Time the leader predictor had learned enough to be trusted (all followers) [s].
     trained_s: f64,
+    /// When set, every new predictor is bounded by the vehicle ahead of the target
+    /// (`predict::following`).
+    following: Option<FollowingSignal>,
 }
 
 impl RetargetingMpc {
@@ -60,6 +64,7 @@ impl RetargetingMpc {
             past_stale_plans: 0,
             fallback_steps: 0,
             trained_s: 0.0,
+            following: None,
         })
     }
 
@@ -94,12 +99,22 @@ impl RetargetingMpc {
                 leader_length_m: len,
                 ..self.config.clone()
             };
-            let predictor =
+            let mut predictor =
                 predict::make(name, Arc::clone(&self.road)).expect("checked at construction");
+            if let Some(signal) = &self.following {
+                signal.set(None);
+                predictor = Box::new(FollowingBound::new(predictor, signal.clone()));
+            }
             let mut f = MpcFollower::new(config, predictor, Arc::clone(&self.road), &self.params);
             f.set_solve_phase(solve_phase_s);
             f
         });
+    }
+
+    /// Bounds the predictions of every later target by the vehicle ahead of it, which the host
+    /// sets in `signal` (`predict::following`).
+    pub fn set_following_signal(&mut self, signal: FollowingSignal) {
+        self.following = Some(signal);
     }
 
     /// Keeps the current follower's statistics and drops it (the truck cruises until the next

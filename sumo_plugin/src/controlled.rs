@@ -7,11 +7,13 @@ use std::collections::HashSet;
 use std::sync::Arc;
 
 use leadpredict::follow::{FollowerController, FollowerInput, RetargetingMpc, SafetyLayer};
+use leadpredict::predict::following::{self, AheadOfTarget, FollowingSignal};
 use leadpredict::road::Road;
 use leadpredict::sensor::{GpsReading, RadarReading, Sensors};
 use leadpredict::units;
 use leadpredict::vehicle::{Command, Drafting, StepReport, Truck};
 
+use crate::overtake::LaneChanges;
 use crate::route::RouteGeometry;
 use crate::solve_phase::SolvePhases;
 use crate::summary::{thread_cpu_s, GapStats, Sighting, TruckSummary};
@@ -72,6 +74,10 @@ struct StepInput {
 /// How far behind a truck SUMO is asked for a follower whose wake effect counts [m].
 const FOLLOWER_RANGE_M: f64 = 100.0;
 
+/// How far ahead of the radar target its own leader is looked for [m]: what a radar may see past
+/// a car at short range (`predict::following`); beyond the 3 s time gap at 80 km/h (67 m).
+const AHEAD_OF_TARGET_RANGE_M: f64 = 100.0;
+
 pub(crate) struct Controlled {
     pub vtype: String,
     pub control_name: &'static str,
@@ -108,6 +114,12 @@ pub(crate) struct Controlled {
     pub drafting: Option<Drafting>,
     /// Radar targets seen so far (the random solve phase is drawn per target).
     targets: u32,
+    /// Lane policy and lane changes (None: SUMO's lanes untouched and not counted).
+    pub lanes: Option<LaneChanges>,
+    /// An MPC follower's view of the vehicle ahead of its target (see
+    /// [`Controlled::bound_by_target_leader`]), and the time that target followed it [s].
+    following: Option<FollowingSignal>,
+    target_following_s: f64,
 }
 
 impl Controlled {
@@ -149,6 +161,20 @@ impl Controlled {
             pending_cpu_s: 0.0,
             drafting: None,
             targets: 0,
+            lanes: None,
+            following: None,
+            target_following_s: 0.0,
+        }
+    }
+
+    /// An MPC follower's predictions are bounded by the vehicle ahead of its radar target while
+    /// the target follows it (`predict::following`); SUMO's leader of the target stands in for
+    /// what the radar sees past it.
+    pub fn bound_by_target_leader(&mut self) {
+        if let Brain::Mpc(m) = &mut self.brain.inner {
+            let signal = FollowingSignal::default();
+            m.set_following_signal(signal.clone());
+            self.following = Some(signal);
         }
     }
 
@@ -166,7 +192,7 @@ impl Controlled {
     /// told whether the target is one of the MPC followers `mpc_ids`.
     pub fn read(
         &mut self,
-        sumo: &Sumo,
+        sumo: &mut Sumo,
         id: &str,
         (t, dt): (f64, f64),
         radar_range_m: f64,
@@ -201,6 +227,17 @@ impl Controlled {
         }
         let leader_id = leader.as_ref().map(|l| l.id.clone());
         let new_target = leader_id != self.leader;
+        if let Some(lanes) = &mut self.lanes {
+            lanes.step(
+                sumo,
+                id,
+                (state.on_junction, self.truck.s, v_sumo),
+                (leader.as_ref(), new_target),
+                &self.geometry,
+                radar_range_m,
+                dt,
+            )?;
+        }
         let sighting = leader
             .as_ref()
             .zip(truth)
@@ -233,6 +270,24 @@ impl Controlled {
                 self.pending_cpu_s = 0.0;
             }
             self.leader = leader_id;
+        }
+        if let Some(signal) = &self.following {
+            let ahead = match &leader {
+                Some(l) => sumo
+                    .leader(&l.id, AHEAD_OF_TARGET_RANGE_M)?
+                    .map(|a| AheadOfTarget {
+                        t,
+                        gap_m: a.gap_m,
+                        speed_mps: a.speed_mps,
+                    }),
+                None => None,
+            };
+            if let (Some(a), Some(l)) = (&ahead, &leader) {
+                if following::is_following(a.gap_m, l.speed_mps) {
+                    self.target_following_s += dt;
+                }
+            }
+            signal.set(ahead);
         }
         let radar = self.sensors.radar(t, dt, truth);
         let gps = self.sensors.gps(self.truck.s, self.truck.v);
@@ -354,6 +409,11 @@ impl Controlled {
             ..TruckSummary::default()
         };
         self.gaps.fill(&mut s);
+        if let Some(lanes) = &self.lanes {
+            s.lane_changes = lanes.lane_changes;
+            s.behind_slower_s = lanes.behind_slower_s;
+        }
+        s.target_following_s = self.following.as_ref().map(|_| self.target_following_s);
         if let Brain::Mpc(m) = &mut self.brain.inner {
             m.retire_follower();
             let times = m.solve_times_ms();

@@ -13,13 +13,15 @@
 //! - [`bench`]: the many-truck benchmark on the long-haul network;
 //! - [`paired`]: two scenario files on the same seeds, the saving with its interval;
 //! - [`brake_rule`]: issue 12's 1.3x brake-energy rule against each follower's own leader;
-//! - [`solve_phase`]: the schedule of the MPC followers' solve phases.
+//! - [`solve_phase`]: the schedule of the MPC followers' solve phases;
+//! - [`overtake`]: lane changes of the controlled trucks (SUMO's lane-change model, our speed).
 
 pub mod bench;
 pub mod brake_rule;
 pub mod config;
 mod controlled;
 mod ffi;
+pub mod overtake;
 pub mod paired;
 pub mod plugin;
 pub mod route;

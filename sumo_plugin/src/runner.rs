@@ -516,6 +516,10 @@ impl<'a> Run<'a> {
             if matches!(control, TypeControl::Mpc { .. }) {
                 self.mpc_ids.insert(id.clone());
             }
+            controlled.lanes = Some(crate::overtake::for_type(cfg, &controlled.vtype, control));
+            if cfg.target_following {
+                controlled.bound_by_target_leader();
+            }
             self.active.insert(id, controlled);
         }
         Ok(())
@@ -527,7 +531,7 @@ impl<'a> Run<'a> {
         let mut readings = Vec::with_capacity(self.active.len());
         for (id, c) in self.active.iter_mut() {
             readings.push(c.read(
-                &self.sumo,
+                &mut self.sumo,
                 id,
                 (self.t, self.dt),
                 cfg.radar_range_m,
