@@ -123,8 +123,13 @@ fn leader_fuel_with_its_follower_behind_is_a_converged_fixed_point() {
         gain_step2.max_position_shift_m,
     );
     assert!(gain > 0.0 && gain <= steady, "gain {gain}, steady {steady}");
+    // Converged: the second step moves the leader's fuel by under a tenth of the gain, or by
+    // less than the follower MPC's own fuel resolution (0.1 %, its coarse grid): the map-priced
+    // QP trades gap for fuel more freely, so the follower's gaps (and the leader's drag) answer
+    // a shifted leader more than the work-priced one did. And it contracts: under half the gain.
+    let moved = (f2 - f1).abs();
     assert!(
-        (f2 - f1).abs() < 0.1 * (fa - f1),
+        moved < (0.1 * (fa - f1)).max(1e-3 * f1) && moved < 0.5 * (fa - f1),
         "second step moved the leader's fuel by {} kg against a gain of {} kg",
         f2 - f1,
         fa - f1
