@@ -98,3 +98,62 @@ fn the_ensemble_names_both_controllers_too() {
         assert!(f >= 0.95, "{kind}: {f}");
     }
 }
+
+/// A CC predictor that never trains: constant speed, `is_trained` false.
+struct NeverTrained(predict::ConstantSpeed);
+
+impl Predictor for NeverTrained {
+    fn name(&self) -> &'static str {
+        "never_trained"
+    }
+    fn observe(&mut self, obs: &Observation) {
+        self.0.observe(obs);
+    }
+    fn predict(&self, horizon: &Horizon) -> predict::Trajectory {
+        self.0.predict(horizon)
+    }
+    fn is_trained(&self) -> bool {
+        false
+    }
+    fn reset(&mut self) {
+        self.0.reset();
+    }
+}
+
+#[test]
+fn a_believed_but_untrained_predictor_gives_way_to_the_trained_one() {
+    // Behind a CC leader the belief is CC; with its predictor untrained, `auto` answers with the
+    // trained grey box (which models a CC leader with the "no look-ahead" rule), not with
+    // constant speed (hilly20 seed 3: 120 s of constant speed on a trusted grey box).
+    let road = Arc::new(Road::from_csv(ROAD).expect("long-haul road"));
+    let mut auto = AutoPredictor::with_predictors(
+        Box::new(NeverTrained(predict::ConstantSpeed::new())),
+        predict::SwitchedGreybox::new(road.clone()),
+    );
+    let mut greybox = predict::SwitchedGreybox::new(road.clone());
+    let h = Horizon::default();
+    let (mut cc_belief, mut greybox_trained, mut total) = (0usize, 0usize, 0usize);
+    for o in leader_samples(&road, ControllerKind::Cc, 3) {
+        auto.observe(&o);
+        greybox.observe(&o);
+        if o.t < TRAIN_S {
+            continue;
+        }
+        total += 1;
+        cc_belief += usize::from(auto.controller() == ControllerKind::Cc);
+        assert_eq!(auto.is_trained(), greybox.is_trained(), "t = {}", o.t);
+        if greybox.is_trained() {
+            greybox_trained += 1;
+            assert_eq!(auto.predict(&h), greybox.predict(&h), "t = {}", o.t);
+        }
+    }
+    // The case arises: CC believed and the grey box trained for most of the test time.
+    assert!(
+        cc_belief as f64 >= 0.95 * total as f64,
+        "{cc_belief} of {total}"
+    );
+    assert!(
+        greybox_trained as f64 >= 0.5 * total as f64,
+        "{greybox_trained} of {total}"
+    );
+}

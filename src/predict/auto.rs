@@ -1,7 +1,8 @@
 //! `auto` (also `classifier`; the [ensemble](super::EnsemblePredictor) generalizes better to
 //! leaders we did not build but is not yet the default): the controller classifier the thesis leaves to future work (section 7.2). It runs the
 //! CC predictor ([`SwitchedArx`]) and the LACC predictor ([`SwitchedGreybox`]) side by side and
-//! answers with the one whose controller it believes drives the leader.
+//! answers with the one whose controller it believes drives the leader (with the other while
+//! that one is untrained and the other trained).
 //!
 //! Evidence, in order of weight:
 //! 1. The pattern that tells the controllers apart (section 2.4): an LACC coasts into a speed dip
@@ -69,6 +70,28 @@ impl AutoPredictor {
     /// The controller currently believed to drive the leader.
     pub fn controller(&self) -> ControllerKind {
         self.belief.unwrap_or(ControllerKind::Cc)
+    }
+
+    /// The predictor that answers: the believed controller's, unless it is untrained while the
+    /// other is trained. A belief can flip to CC late in a trip (a downhill without a dip makes
+    /// "no look-ahead" the grey box's best start rule) before the switched ARX has trained; its
+    /// constant-speed fallback then replaced a trusted grey box, which with that rule models a
+    /// CC leader itself (hilly20 seed 3, p2_1, 950-1070 s).
+    fn answering(&self) -> ControllerKind {
+        let believed = self.controller();
+        let trained = |k| match k {
+            ControllerKind::Cc => self.cc.is_trained(),
+            ControllerKind::Lacc => self.lacc.is_trained(),
+        };
+        let other = match believed {
+            ControllerKind::Cc => ControllerKind::Lacc,
+            ControllerKind::Lacc => ControllerKind::Cc,
+        };
+        if !trained(believed) && trained(other) {
+            other
+        } else {
+            believed
+        }
     }
 
     fn classify(&self) -> Option<ControllerKind> {
@@ -186,14 +209,14 @@ impl Predictor for AutoPredictor {
     }
 
     fn predict(&self, horizon: &Horizon) -> Trajectory {
-        match self.controller() {
+        match self.answering() {
             ControllerKind::Cc => self.cc.predict(horizon),
             ControllerKind::Lacc => self.lacc.predict(horizon),
         }
     }
 
     fn is_trained(&self) -> bool {
-        match self.controller() {
+        match self.answering() {
             ControllerKind::Cc => self.cc.is_trained(),
             ControllerKind::Lacc => self.lacc.is_trained(),
         }
