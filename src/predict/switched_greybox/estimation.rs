@@ -263,7 +263,17 @@ impl SwitchedGreybox {
         let mut i = 0;
         while i < runs.len() {
             let (sign, a, b) = runs[i];
-            if raw[a].t < self.committed_until {
+            // A run belongs to the commit its extreme lies in: a refit that moves v_CC moves the
+            // band edges, and a long dip can then start before a committed noise crossing
+            // (hilly20 seed 1: a 100 s coast into the 8.2 km descent was dropped that way and
+            // its rise counted as a downhill without a dip).
+            let extreme = if sign < 0 {
+                (a..=b).min_by(|&x, &y| vs[x].total_cmp(&vs[y]))
+            } else {
+                (a..=b).max_by(|&x, &y| vs[x].total_cmp(&vs[y]))
+            }
+            .unwrap_or(a);
+            if raw[extreme].t < self.committed_until {
                 i += 1;
                 continue;
             }
