@@ -16,6 +16,7 @@ use crate::control::{self, ControllerKind, SetSpeeds, TargetController};
 use crate::mpc::{MpcConfig, MpcFollower};
 use crate::predict;
 use crate::predict::following::{FollowingBound, FollowingSignal};
+use crate::predict::prior_fallback::{PriorFallback, UntrainedFallback};
 use crate::road::Road;
 use crate::vehicle::{Command, Truck, TruckParams};
 
@@ -39,6 +40,10 @@ pub struct RetargetingMpc {
     /// When set, every new predictor is bounded by the vehicle ahead of the target
     /// (`predict::following`).
     following: Option<FollowingSignal>,
+    /// What every new predictor answers until it is trained.
+    until_trained: UntrainedFallback,
+    /// The truck's own cruise speeds (the truck prior's first guess of a leader's).
+    own_speeds: SetSpeeds,
 }
 
 impl RetargetingMpc {
@@ -65,7 +70,15 @@ impl RetargetingMpc {
             fallback_steps: 0,
             trained_s: 0.0,
             following: None,
+            until_trained: UntrainedFallback::default(),
+            own_speeds: cruise,
         })
+    }
+
+    /// What every later predictor answers until it is trained (default: the truck prior).
+    pub fn with_until_trained(mut self, fallback: UntrainedFallback) -> RetargetingMpc {
+        self.until_trained = fallback;
+        self
     }
 
     /// Predicts a target that is an MPC follower with `predictor` (see
@@ -101,6 +114,14 @@ impl RetargetingMpc {
             };
             let mut predictor =
                 predict::make(name, Arc::clone(&self.road)).expect("checked at construction");
+            if self.until_trained == UntrainedFallback::TruckPrior {
+                predictor = Box::new(PriorFallback::of_own_truck(
+                    predictor,
+                    Arc::clone(&self.road),
+                    &self.params,
+                    self.own_speeds,
+                ));
+            }
             if let Some(signal) = &self.following {
                 signal.set(None);
                 predictor = Box::new(FollowingBound::new(predictor, signal.clone()));

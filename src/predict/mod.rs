@@ -30,9 +30,11 @@ pub mod ensemble;
 pub mod following;
 pub mod learned;
 pub mod perfect;
+pub mod prior_fallback;
 pub mod sampled;
 pub mod switched_arx;
 pub mod switched_greybox;
+pub mod truck_prior;
 
 use std::sync::Arc;
 
@@ -46,9 +48,11 @@ pub use constant::ConstantSpeed;
 pub use ensemble::EnsemblePredictor;
 pub use learned::LearnedMap;
 pub use perfect::PerfectInformation;
+pub use prior_fallback::PriorFallback;
 pub use sampled::SampledEvery;
 pub use switched_arx::SwitchedArx;
 pub use switched_greybox::SwitchedGreybox;
+pub use truck_prior::TruckPrior;
 
 /// One sample of the leader as the observer sees it.
 #[derive(Debug, Clone, Copy, PartialEq)]

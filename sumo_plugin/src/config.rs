@@ -31,6 +31,7 @@ use leadpredict::limits::{
     odd_values, DEFAULT_DESIRED_GAP_M, DESIRED_GAP_M, MASS_KG, SET_SPEED_KMH,
 };
 use leadpredict::mpc::MpcConfig;
+use leadpredict::predict::prior_fallback::UntrainedFallback;
 use leadpredict::predict::{self, Predictor};
 use leadpredict::road::Road;
 use leadpredict::sensor::SensorConfig;
@@ -145,6 +146,10 @@ pub enum TypeControl {
         /// behind another; the plugin knows who drives whom). Default: `predictor`.
         #[serde(default)]
         predictor_behind_mpc: Option<String>,
+        /// What the predictors answer until trained: `constant` or `truck_prior` (a truck
+        /// made like this one under CC + DHSC, `leadpredict::predict::truck_prior`).
+        #[serde(default)]
+        until_trained: UntrainedFallback,
         #[serde(default = "default_v_cc")]
         free_speed_kmh: f64,
         #[serde(default = "default_v_dhsc")]

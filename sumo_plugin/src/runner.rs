@@ -174,6 +174,7 @@ impl Runner {
             TypeControl::Mpc {
                 ref predictor,
                 ref predictor_behind_mpc,
+                until_trained,
                 free_speed_kmh,
                 max_speed_kmh,
                 ref mpc,
@@ -192,7 +193,8 @@ impl Runner {
                     Arc::clone(road),
                     params.clone(),
                 )
-                .map_err(setup)?;
+                .map_err(setup)?
+                .with_until_trained(until_trained);
                 if let Some(name) = predictor_behind_mpc {
                     m = m.with_predictor_behind_mpc(name).map_err(setup)?;
                 }

@@ -74,7 +74,7 @@ pub struct Validation {
 
 impl Validation {
     /// Forgets the scores by `exp(-elapsed / VALIDATION_TAU_S)` up to `t`.
-    fn forget_until(&mut self, t: f64) {
+    pub(crate) fn forget_until(&mut self, t: f64) {
         if self.weight > 0.0 {
             let f = (-(t - self.last_t).max(0.0) / VALIDATION_TAU_S).exp();
             self.sse_model *= f;
@@ -82,6 +82,14 @@ impl Validation {
             self.weight *= f;
         }
         self.last_t = t;
+    }
+
+    /// Scores one matured point: the model's and constant speed's errors against the measured
+    /// speed (the radar noise adds the same variance to both).
+    pub(crate) fn add(&mut self, model_error: f64, constant_error: f64) {
+        self.sse_model += model_error * model_error;
+        self.sse_constant += constant_error * constant_error;
+        self.weight += 1.0;
     }
 
     /// Whether the model may be used: without enough evidence yes, else only while its errors
@@ -111,11 +119,8 @@ impl SwitchedGreybox {
         let v = &mut self.validation;
         v.forget_until(obs.t);
         for c in self.checks.iter_mut() {
-            c.points.mature(obs.t, |vp| {
-                v.sse_model += (vp - obs.v).powi(2);
-                v.sse_constant += (c.v_const - obs.v).powi(2);
-                v.weight += 1.0;
-            });
+            c.points
+                .mature(obs.t, |vp| v.add(vp - obs.v, c.v_const - obs.v));
         }
         self.checks.retain(|c| !c.points.is_empty());
     }

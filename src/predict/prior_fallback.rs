@@ -1,0 +1,70 @@
+//! Until a learning predictor is trained, the [truck prior](super::TruckPrior) answers in place
+//! of the constant speed the predictor would fall back to. The wrapped predictor observes and
+//! trains as before, and `is_trained` stays its own (the time a model is trusted is reported).
+
+use super::TruckPrior;
+use super::{Estimates, Horizon, Observation, Predictor, RoadMap, SampledEvery, Trajectory};
+use crate::control::SetSpeeds;
+use crate::vehicle::TruckParams;
+
+/// What a follower's predictor answers before it is trained.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum UntrainedFallback {
+    /// Constant speed (the thesis' baseline).
+    Constant,
+    /// The [`TruckPrior`]: a truck made like the follower, under CC with downhill speed control.
+    /// The default: SUMO hilly20, 10 seeds, the predictor followers' saving against constant
+    /// speed 1.10 -> 2.95 % and 38 -> 14 of 49 followers over 1.3x their leader's brake energy.
+    #[default]
+    TruckPrior,
+}
+
+pub struct PriorFallback {
+    inner: Box<dyn Predictor>,
+    prior: Box<dyn Predictor>,
+}
+
+impl PriorFallback {
+    pub fn new(inner: Box<dyn Predictor>, prior: Box<dyn Predictor>) -> Self {
+        PriorFallback { inner, prior }
+    }
+
+    /// `inner` with the prior of a truck made like `own` with the set speeds `own_speeds`, fed
+    /// at its 1 s sample period.
+    pub fn of_own_truck(
+        inner: Box<dyn Predictor>,
+        road: RoadMap,
+        own: &TruckParams,
+        own_speeds: SetSpeeds,
+    ) -> Self {
+        let prior = Box::new(TruckPrior::new(road, own, own_speeds));
+        Self::new(inner, Box::new(SampledEvery::new(prior, 1.0)))
+    }
+}
+
+impl Predictor for PriorFallback {
+    pass_through_to_inner!();
+
+    fn observe(&mut self, obs: &Observation) {
+        self.inner.observe(obs);
+        self.prior.observe(obs);
+    }
+
+    fn predict(&self, horizon: &Horizon) -> Trajectory {
+        if self.inner.is_trained() {
+            self.inner.predict(horizon)
+        } else {
+            self.prior.predict(horizon)
+        }
+    }
+
+    fn is_trained(&self) -> bool {
+        self.inner.is_trained()
+    }
+
+    fn reset(&mut self) {
+        self.inner.reset();
+        self.prior.reset();
+    }
+}
