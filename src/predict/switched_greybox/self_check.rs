@@ -63,13 +63,14 @@ pub(super) struct Check {
 }
 
 /// Exponentially forgotten squared errors of the model and of constant speed on matured
-/// checks, and their weight (the number of scored points, forgotten alike).
+/// checks, and their weight (the number of scored points, forgotten alike), and the verdict.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Validation {
     pub sse_model: f64,
     pub sse_constant: f64,
     pub weight: f64,
     last_t: f64,
+    distrusted: bool,
 }
 
 impl Validation {
@@ -82,6 +83,7 @@ impl Validation {
             self.weight *= f;
         }
         self.last_t = t;
+        self.decide();
     }
 
     /// Scores one matured point: the model's and constant speed's errors against the measured
@@ -90,14 +92,33 @@ impl Validation {
         self.sse_model += model_error * model_error;
         self.sse_constant += constant_error * constant_error;
         self.weight += 1.0;
+        self.decide();
+    }
+
+    /// The verdict, with a hysteresis of [`VERDICT_HYSTERESIS`] around equal errors: a verdict
+    /// that flips on every batch of matured points (they mature together every 10 s) switched
+    /// the MPC between two predictions every 10 s, and it braked at each switch to the lower one
+    /// (SUMO hilly20 seed 1, p2_1 at 350-420 s, 4-7 kN for 3 s of every 10).
+    fn decide(&mut self) {
+        let (m, c) = (self.sse_model, self.sse_constant);
+        self.distrusted = if self.weight < VALIDATION_MIN_WEIGHT {
+            false
+        } else if self.distrusted {
+            m > c * (1.0 - VERDICT_HYSTERESIS)
+        } else {
+            m > c * (1.0 + VERDICT_HYSTERESIS)
+        };
     }
 
     /// Whether the model may be used: without enough evidence yes, else only while its errors
-    /// are no larger than constant speed's.
+    /// are not larger than constant speed's (by the hysteresis).
     pub fn trusts_model(&self) -> bool {
-        self.weight < VALIDATION_MIN_WEIGHT || self.sse_model <= self.sse_constant
+        !self.distrusted
     }
 }
+
+/// Relative margin of the errors around equality by which a verdict must be beaten to flip.
+const VERDICT_HYSTERESIS: f64 = 0.1;
 
 /// Time between two self-validation predictions [s].
 const CHECK_EVERY_S: f64 = 10.0;
@@ -164,6 +185,48 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_verdict_flips_only_when_beaten_by_the_hysteresis() {
+        let mut v = Validation::default();
+        // Without evidence the model is trusted, whatever its errors.
+        for _ in 0..(VALIDATION_MIN_WEIGHT as usize - 1) {
+            v.add(2.0, 1.0);
+        }
+        assert!(v.trusts_model());
+        // Equal errors from then on: the first verdict (distrust) holds though the model's
+        // share of the error keeps shrinking, until it is beaten by the hysteresis.
+        v.add(2.0, 1.0);
+        assert!(!v.trusts_model());
+        let mut flips_back_after = None;
+        for k in 0..10_000 {
+            v.add(1.0, 1.0);
+            if v.trusts_model() {
+                flips_back_after = Some(k);
+                break;
+            }
+            let ratio = v.sse_model / v.sse_constant;
+            assert!(
+                ratio > 1.0 - VERDICT_HYSTERESIS,
+                "distrusted at ratio {ratio}"
+            );
+        }
+        assert!(
+            flips_back_after.is_none(),
+            "equal errors never beat the hysteresis"
+        );
+        // A model clearly better wins the trust back, and alternating errors around equality
+        // do not flip it again.
+        for _ in 0..5000 {
+            v.add(0.5, 1.0);
+        }
+        assert!(v.trusts_model());
+        for k in 0..2000 {
+            let (m, c) = if k % 2 == 0 { (1.04, 1.0) } else { (1.0, 1.04) };
+            v.add(m, c);
+            assert!(v.trusts_model(), "flipped at {k}");
+        }
+    }
+
+    #[test]
     fn due_points_are_scored_by_the_observation_at_their_time_and_lost_in_a_gap() {
         let mut d = DuePoints::default();
         for (t, p) in [(10.0, 'a'), (11.0, 'b'), (20.0, 'c'), (30.0, 'd')] {
@@ -190,8 +253,10 @@ mod tests {
             sse_constant: VALIDATION_MIN_WEIGHT,
             weight: 2.0 * VALIDATION_MIN_WEIGHT,
             last_t: 0.0,
+            distrusted: false,
         };
-        // Worse than constant speed with enough evidence: not trusted.
+        // Worse than constant speed with enough evidence: not trusted (once decided).
+        v.forget_until(0.0);
         assert!(!v.trusts_model());
         v.forget_until(VALIDATION_TAU_S * 2f64.ln());
         assert!((v.weight - VALIDATION_MIN_WEIGHT).abs() < 1e-9, "{v:?}");
