@@ -31,6 +31,12 @@ const TABLE_MAX_V: f64 = 30.0;
 /// Downhill cap above an estimated cruise speed while no higher speed was seen [m/s]: 4 km/h,
 /// the offset of our presets' CC+DHSC (80 / 84 km/h); a leader seen faster raises it.
 const DHSC_OFFSET_MPS: f64 = 4.0 / 3.6;
+/// Time constant of the predicted return to the cruise speed from below [s]. Nobody told us the
+/// leader's cruise control gains, and the follower's cost of a wrong guess is lopsided: a leader
+/// predicted to pull away at full load that does not is braked for (an LACC coasting at 21 m/s
+/// below its 22.2 m/s set speed, predicted 1.8 m/s faster within 5 s: hilly20 seed 1, p2_1 at
+/// 204 s), one predicted to return slowly that pulls away only opens the gap for a while.
+const RECOVERY_TIME_S: f64 = 30.0;
 /// No truck is predicted faster than the EU speed limiter of heavy trucks (90 km/h) [m/s].
 const SPEED_LIMITER_MPS: f64 = 25.0;
 /// Level-road samples needed before their mode replaces the follower's own cruise speed (half
@@ -102,12 +108,14 @@ impl Forces {
 }
 
 /// One step of cruise control with downhill speed control from `v` [m/s] over `dt` [s] on road
-/// angle `alpha`: below the cruise speed full load (never past it), above it coasting (never
-/// below it while full load could hold it), never above the cap unless already there.
+/// angle `alpha`: below the cruise speed a gentle recovery ([`RECOVERY_TIME_S`], at most full
+/// load, at least coasting; never past it), above it coasting (never below it while full load
+/// could hold it), never above the cap unless already there.
 fn cc_dhsc_step(forces: &Forces, v: f64, alpha: f64, dt: f64, v_cc: f64, v_cap: f64) -> f64 {
     let (a_full, a_coast) = forces.accelerations(v, alpha);
     let next = if v < v_cc {
-        (v + a_full * dt).min(v_cc)
+        let recovery = a_full.min((v_cc - v) / RECOVERY_TIME_S);
+        (v + recovery.max(a_coast) * dt).min(v_cc.max(v + a_coast * dt))
     } else {
         let coasting = v + a_coast * dt;
         if coasting >= v_cc {
@@ -261,7 +269,11 @@ impl Predictor for TruckPrior {
         }
         let Some(now) = self.current() else { return };
         if self.recent.len() == CURRENT_SPEED_SAMPLES {
-            self.speeds.max_smoothed = self.speeds.max_smoothed.max(now.v);
+            // The mean, not the line's end: at a crest or at the downhill cap the line
+            // overshoots, and a cap raised to 24 m/s by it had the follower expect a leader
+            // held at 23.3 m/s to pull away (hilly20 seed 1, 200-240 s).
+            let mean = self.recent.iter().map(|o| o.v).sum::<f64>() / self.recent.len() as f64;
+            self.speeds.max_smoothed = self.speeds.max_smoothed.max(mean);
         }
         self.score_checks(obs);
         self.issue_check(&now);
