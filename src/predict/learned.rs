@@ -7,10 +7,16 @@
 //! Why these features: whatever keeps the speed (PI, switching CC, a human), it pulls towards a
 //! set speed (the `dv` terms), loses speed on climbs it cannot hold, the more the steeper (the
 //! grade hinges at 0.5/1.5/3 %), holds a cap downhill (the `dv > 0` terms and the speed range
-//! clamp), and a look-ahead controller reacts to the grades ahead (the two preview means). Ridge
-//! shrinks every unexcited feature to 0, i.e. to constant speed. The set speed is the kernel
-//! mode of the speeds observed on level road (trucks spend most time at it there; on a long
-//! climb a heavy truck crawls at its power limit, a sharper peak than its cruise speed).
+//! clamp), and a look-ahead controller reacts to the grades ahead (the two preview means, and
+//! their climbing parts: an eco-driving leader gathers speed before a climb but does not brake
+//! before a descent the same way). Ridge shrinks the coefficients towards a physics prior
+//! ([`prior`]), so that a map fitted on three minutes of road already pulls to the set speed and
+//! coasts down steep descents, and every other unexcited feature stays at constant speed. The
+//! set speed is the kernel mode of the speeds observed on level road (trucks spend most time at
+//! it there; on a long climb a heavy truck crawls at its power limit, a sharper peak than its
+//! cruise speed).
+
+mod prior;
 
 use std::collections::VecDeque;
 
@@ -22,7 +28,11 @@ use crate::road::Road;
 use crate::sysid::stats;
 
 /// Number of regression features.
-const FEATURES: usize = 14;
+const FEATURES: usize = 16;
+/// Indices of the features the physics prior speaks about.
+const F_DV: usize = 1;
+const F_CLIMB_ABOVE_3: usize = 6;
+const F_DESCENT_BELOW_1_5: usize = 8;
 type Vector = SVector<f64, FEATURES>;
 type Matrix = SMatrix<f64, FEATURES, FEATURES>;
 
@@ -33,13 +43,19 @@ const SMOOTH_HALF: usize = 3;
 /// Rows (seconds) kept: an hour, long enough to hold many hills, short enough to follow a
 /// leader that changes its set speed.
 const ROWS_KEPT: usize = 3600;
-/// Rows needed before the map is fitted, and before it is trusted.
-const ROWS_TO_FIT: usize = 300;
-const ROWS_TO_TRUST: usize = 600;
+/// Rows needed before the map is fitted, and before it is trusted: with the prior a fit on two
+/// minutes is sane, and one on three minutes beat constant speed on the tuning logs (300 s into
+/// a log as often as with ten minutes of data at 1200 s).
+const ROWS_TO_FIT: usize = 120;
+const ROWS_TO_TRUST: usize = 180;
 /// Refit period [rows].
 const REFIT_EVERY: usize = 60;
-/// Ridge weight relative to the number of rows (features are scaled to order 1).
-const RIDGE_PER_ROW: f64 = 1e-3;
+/// Ridge weight relative to the number of rows (features are scaled to order 1), towards the
+/// prior; chosen on the tuning logs (1e-3 and 3e-2 gave worse free runs).
+const RIDGE_PER_ROW: f64 = 1e-2;
+/// Fixed ridge weight towards the prior [rows of evidence]: it decides a fit on a few minutes of
+/// road and fades behind an hour of rows.
+const PRIOR_ROWS: f64 = 200.0;
 /// Preview windows ahead of the truck [s of travel at the current speed].
 const PREVIEW_NEAR_S: f64 = 20.0;
 const PREVIEW_FAR_S: f64 = 60.0;
@@ -52,8 +68,11 @@ const HINGES: [f64; 3] = [0.005, 0.015, 0.03];
 /// Largest speed change per second the free run may take [m/s^2]: beyond a truck's traction
 /// and service braking comfort, so only a diverging map reaches it.
 const MAX_ACCEL: f64 = 1.0;
-/// The free run stays within the observed speed range widened by this much [m/s].
-const RANGE_SLACK: f64 = 0.5;
+/// The free run stays within the observed speed range widened by this much above [m/s] (a cap
+/// downhill is a cap) and below (a climb steeper than any seen yet takes the truck slower than
+/// any speed seen: at its power limit 1 % more grade costs several m/s).
+const RANGE_SLACK_UP: f64 = 0.5;
+const RANGE_SLACK_DOWN: f64 = 3.0;
 /// Road counts as level for the set-speed estimate where the grade under the truck and the
 /// 20 s preview are both within this [fraction]: a 60 t truck holds 80 km/h up 0.5 %.
 const LEVEL_GRADE: f64 = 0.005;
@@ -107,6 +126,8 @@ fn features(v: f64, v_set: f64, g: &Grades) -> Vector {
         pct * here.min(0.0) * dv.max(0.0),
         pct * g.near,
         pct * g.far,
+        pct * g.near.max(0.0),
+        pct * g.far.max(0.0),
     ])
 }
 
@@ -195,16 +216,22 @@ impl LearnedMap {
             ata += phi * phi.transpose();
             aty += phi * r.dv_next;
         }
+        // Minimises |A theta - y|^2 + r |theta|^2 + p |theta - theta0|^2: the ridge r grows with
+        // the rows and shrinks towards constant speed, the prior's weight p is fixed (pulling
+        // the ridge part to the prior too measured worse on the tuning logs: CC leaders' 60-150 s
+        // RMSE -71 % instead of -75 % against constant).
         let ridge = RIDGE_PER_ROW * self.rows.len() as f64;
+        let theta0 = prior::physics_prior();
         for i in 1..FEATURES {
-            ata[(i, i)] += ridge;
+            ata[(i, i)] += ridge + PRIOR_ROWS;
+            aty[i] += PRIOR_ROWS * theta0[i];
         }
         if let Some(ch) = ata.cholesky() {
             self.fitted = Some(Fitted {
                 theta: ch.solve(&aty),
                 v_set,
-                v_lo: v_lo - RANGE_SLACK,
-                v_hi: v_hi + RANGE_SLACK,
+                v_lo: v_lo - RANGE_SLACK_DOWN,
+                v_hi: v_hi + RANGE_SLACK_UP,
             });
         }
     }
