@@ -44,8 +44,9 @@ const SMOOTH_HALF: usize = 3;
 /// leader that changes its set speed.
 const ROWS_KEPT: usize = 3600;
 /// Rows needed before the map is fitted, and before it is trusted: with the prior a fit on two
-/// minutes is sane, and one on three minutes beat constant speed on the tuning logs (300 s into
-/// a log as often as with ten minutes of data at 1200 s).
+/// minutes is sane, and trusted after three the tuning logs split at 300 s scored 60-150 s RMSE
+/// 72 % (leader set) / 61 % (zoo) below constant speed in the median, against 67 % / 66 % split
+/// at 1200 s (`study generalization --part tune --train-until 300`).
 const ROWS_TO_FIT: usize = 120;
 const ROWS_TO_TRUST: usize = 180;
 /// Refit period [rows].
