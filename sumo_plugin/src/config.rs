@@ -672,6 +672,28 @@ time_gap_s = 1.5
     }
 
     #[test]
+    fn the_untrained_fallback_defaults_to_the_truck_prior_and_names_a_bad_value() {
+        let mpc = GOOD.replace(
+            "controller = \"acc\"\ntime_gap_s = 1.5",
+            "controller = \"mpc\"\npredictor = \"auto\"",
+        );
+        let until = |cfg: &Config| match &cfg.types["follow"] {
+            TypeControl::Mpc { until_trained, .. } => *until_trained,
+            other => panic!("not an MPC follower: {other:?}"),
+        };
+        let cfg = Config::parse(&mpc, Path::new("s.toml")).unwrap();
+        assert_eq!(until(&cfg), UntrainedFallback::TruckPrior);
+        let with = mpc.replace("\"auto\"", "\"auto\"\nuntil_trained = \"constant\"");
+        let cfg = Config::parse(&with, Path::new("s.toml")).unwrap();
+        assert_eq!(until(&cfg), UntrainedFallback::Constant);
+        let bad = mpc.replace("\"auto\"", "\"auto\"\nuntil_trained = \"guess\"");
+        let e = Config::parse(&bad, Path::new("s.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("s.toml") && e.contains("guess"), "{e}");
+    }
+
+    #[test]
     fn bad_files_name_file_and_field() {
         let p = Path::new("s.toml");
         let e = Config::parse(&GOOD.replace("time_gap_s", "time_gapp_s"), p)
