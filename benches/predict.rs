@@ -64,7 +64,8 @@ fn observe_and_predict(c: &mut Criterion) {
         ("switched_arx", ControllerKind::Cc),
         ("switched_greybox", ControllerKind::Lacc),
         ("learned", ControllerKind::Lacc),
-        // `auto` (the default) is the classifier; the ensemble runs every candidate.
+        // `auto` (the default) is the ensemble, which runs every candidate; `classifier` two.
+        ("classifier", ControllerKind::Lacc),
         ("auto", ControllerKind::Lacc),
         ("ensemble", ControllerKind::Lacc),
     ] {

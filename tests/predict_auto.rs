@@ -157,3 +157,43 @@ fn a_believed_but_untrained_predictor_gives_way_to_the_trained_one() {
         "{greybox_trained} of {total}"
     );
 }
+
+#[test]
+fn auto_is_the_ensemble_without_its_band_behind_leaders_it_recognises() {
+    // Behind our own CC and LACC leaders `auto` predicts what the ensemble predicts, names the
+    // controller like it, and drops the band once the classifier's evidence is decisive and its
+    // predictor trained (the band's shrink cost fuel behind leaders the classifier knows).
+    let road = Arc::new(Road::from_csv(ROAD).expect("long-haul road"));
+    let h = Horizon::default();
+    for (kind, seed) in [(ControllerKind::Cc, 3), (ControllerKind::Lacc, 4)] {
+        let mut auto = predict::make("auto", road.clone()).unwrap();
+        let mut ensemble = predict::make("ensemble", road.clone()).unwrap();
+        assert_eq!(auto.name(), "auto");
+        let (mut unbanded, mut right, mut total) = (0usize, 0usize, 0usize);
+        for o in leader_samples(&road, kind, seed) {
+            auto.observe(&o);
+            ensemble.observe(&o);
+            if o.t < TRAIN_S || o.t % 10.0 != 0.0 {
+                continue;
+            }
+            total += 1;
+            right += usize::from(auto.estimates().controller == Some(kind));
+            let (a, e) = (auto.predict(&h), ensemble.predict(&h));
+            assert_eq!((&a.t, &a.s, &a.v), (&e.t, &e.s, &e.v), "t = {}", o.t);
+            match &a.std {
+                None => unbanded += 1,
+                Some(sd) => assert_eq!(Some(sd), e.std.as_ref(), "t = {}", o.t),
+            }
+        }
+        let (f_right, f_unbanded) = (right as f64 / total as f64, unbanded as f64 / total as f64);
+        eprintln!(
+            "auto on a {kind} leader: right {:.1} %, without band {:.1} % of test time",
+            100.0 * f_right,
+            100.0 * f_unbanded
+        );
+        assert!(f_right >= 0.95, "{kind}: {f_right}");
+        // Recognised needs the belief right (>= 95 %) and decisive (a downhill seen: the
+        // long-haul road has them within its first 20 km) and its predictor trained.
+        assert!(f_unbanded >= 0.9, "{kind}: {f_unbanded}");
+    }
+}

@@ -1,5 +1,5 @@
-//! `auto` (also `classifier`; the [ensemble](super::EnsemblePredictor) generalizes better to
-//! leaders we did not build but is not yet the default): the controller classifier the thesis leaves to future work (section 7.2). It runs the
+//! `classifier` (until issue 11 also `auto`, now the [ensemble](super::EnsemblePredictor), which
+//! generalizes better to leaders we did not build): the controller classifier the thesis leaves to future work (section 7.2). It runs the
 //! CC predictor ([`SwitchedArx`]) and the LACC predictor ([`SwitchedGreybox`]) side by side and
 //! answers with the one whose controller it believes drives the leader (with the other while
 //! that one is untrained and the other trained).
@@ -46,7 +46,7 @@ impl AutoPredictor {
         Self::named("classifier", road)
     }
 
-    /// The classifier under another name: `auto` is the classifier (see [`super::make`]).
+    /// The classifier under another name.
     pub fn named(name: &'static str, road: RoadMap) -> Self {
         AutoPredictor {
             name,

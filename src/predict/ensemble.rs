@@ -4,6 +4,10 @@
 //! weights falling steeply with their recent squared errors, among those no worse than constant
 //! speed. Without evidence it predicts constant speed, so it can never be much worse than it.
 //! The tracked errors give each point of the prediction a standard deviation (`Trajectory::std`).
+//! As `auto` it gives none where the classifier below has recognised one of our own controllers
+//! and that controller's predictor is trained: there it is as sure as the classifier, which gives
+//! no band, and the MPC's band shrink (`[mpc] band_shrink`) cost 0.04-0.08 % fuel behind our
+//! own leaders (long_haul_lacc fraction of perfect 0.76 against 0.81).
 //!
 //! It also names the controller it believes drives the leader (thesis section 7.2), from the
 //! CC predictor ([`SwitchedArx`]) and the LACC predictor ([`SwitchedGreybox`]). Evidence, in order
@@ -241,6 +245,8 @@ pub struct EnsemblePredictor {
     /// Which of the CC and LACC predictors was checked more accurate.
     checks: ControllerChecks,
     belief: Option<ControllerKind>,
+    /// Whether the band is dropped where the classifier recognises the leader (`auto`).
+    no_band_when_recognised: bool,
 }
 
 impl EnsemblePredictor {
@@ -261,7 +267,22 @@ impl EnsemblePredictor {
             next_score_t: f64::NEG_INFINITY,
             checks: ControllerChecks::default(),
             belief: None,
+            no_band_when_recognised: false,
         }
+    }
+
+    /// `auto`: the ensemble without its band behind a leader the classifier recognises.
+    pub fn auto(road: RoadMap) -> Self {
+        EnsemblePredictor {
+            no_band_when_recognised: true,
+            ..Self::named("auto", road)
+        }
+    }
+
+    /// Whether the classifier recognises the leader: its evidence is decisive and the candidate
+    /// built for that controller is trained (see [`Self::believed_candidate`]).
+    pub fn recognised(&self) -> bool {
+        self.believed_candidate().is_some()
     }
 
     /// The controller currently believed to drive the leader.
@@ -432,7 +453,8 @@ impl Predictor for EnsemblePredictor {
         });
         let weights: Vec<[f64; N]> = at.iter().map(|(w, _)| *w).collect();
         let mut out = mix_by_position(&runs, &weights, obs.t, obs.s, horizon.dt);
-        if at.iter().all(|(_, sd)| sd.is_finite()) {
+        let banded = !(self.no_band_when_recognised && believed.is_some());
+        if banded && at.iter().all(|(_, sd)| sd.is_finite()) {
             out.std = Some(at.iter().map(|(_, sd)| *sd).collect());
         }
         out

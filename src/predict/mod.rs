@@ -229,9 +229,9 @@ pub fn make(name: &str, road: Arc<Road>) -> Result<Box<dyn Predictor>, String> {
         "learned" => Box::new(LearnedMap::new(road)),
         "switched_arx" => Box::new(SwitchedArx::new(road)),
         "switched_greybox" => Box::new(SwitchedGreybox::new(road)),
-        // `auto` is the controller classifier (also `classifier`); `ensemble` generalizes better
-        // but its SUMO followers lost their targets for minutes in hilly20 (README, issue 11).
-        "auto" => Box::new(AutoPredictor::named("auto", road)),
+        // `auto` is the ensemble without its band behind leaders the classifier recognises (issue
+        // 11: the classifier alone was up to 18 % worse than constant speed on held-out leaders).
+        "auto" => Box::new(EnsemblePredictor::auto(road)),
         "ensemble" => Box::new(EnsemblePredictor::new(road)),
         "classifier" => Box::new(AutoPredictor::new(road)),
         _ => {
