@@ -279,12 +279,6 @@ impl EnsemblePredictor {
         }
     }
 
-    /// Whether the classifier recognises the leader: its evidence is decisive and the candidate
-    /// built for that controller is trained (see [`Self::believed_candidate`]).
-    pub fn recognised(&self) -> bool {
-        self.believed_candidate().is_some()
-    }
-
     /// The controller currently believed to drive the leader.
     pub fn controller(&self) -> ControllerKind {
         self.belief.unwrap_or(ControllerKind::Cc)
@@ -453,6 +447,7 @@ impl Predictor for EnsemblePredictor {
         });
         let weights: Vec<[f64; N]> = at.iter().map(|(w, _)| *w).collect();
         let mut out = mix_by_position(&runs, &weights, obs.t, obs.s, horizon.dt);
+        // Recognised: the classifier's evidence is decisive and its candidate trained.
         let banded = !(self.no_band_when_recognised && believed.is_some());
         if banded && at.iter().all(|(_, sd)| sd.is_finite()) {
             out.std = Some(at.iter().map(|(_, sd)| *sd).collect());
