@@ -161,8 +161,9 @@ fn a_believed_but_untrained_predictor_gives_way_to_the_trained_one() {
 #[test]
 fn auto_is_the_ensemble_without_its_band_behind_leaders_it_recognises() {
     // Behind our own CC and LACC leaders `auto` predicts what the ensemble predicts, names the
-    // controller like it, and drops the band once the classifier's evidence is decisive and its
-    // predictor trained (the band's shrink cost fuel behind leaders the classifier knows).
+    // controller like it, and drops the band where the classifier's evidence is decisive and its
+    // predictor trained and holding the mix (the band's shrink cost fuel behind leaders the
+    // classifier knows).
     let road = Arc::new(Road::from_csv(ROAD).expect("long-haul road"));
     let h = Horizon::default();
     for (kind, seed) in [(ControllerKind::Cc, 3), (ControllerKind::Lacc, 4)] {
@@ -193,7 +194,8 @@ fn auto_is_the_ensemble_without_its_band_behind_leaders_it_recognises() {
         );
         assert!(f_right >= 0.95, "{kind}: {f_right}");
         // Recognised needs the belief right (>= 95 %) and decisive (a downhill seen: the
-        // long-haul road has them within its first 20 km) and its predictor trained.
-        assert!(f_unbanded >= 0.9, "{kind}: {f_unbanded}");
+        // long-haul road has them within its first 20 km), its predictor trained and holding
+        // 90 % of the mix at every horizon: behind the leader it models, for most of the drive.
+        assert!(f_unbanded >= 0.5, "{kind}: {f_unbanded}");
     }
 }

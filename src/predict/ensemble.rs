@@ -5,9 +5,10 @@
 //! speed. Without evidence it predicts constant speed, so it can never be much worse than it.
 //! The tracked errors give each point of the prediction a standard deviation (`Trajectory::std`).
 //! As `auto` it gives none where the classifier below has recognised one of our own controllers
-//! and that controller's predictor is trained: there it is as sure as the classifier, which gives
-//! no band, and the MPC's band shrink (`[mpc] band_shrink`) cost 0.04-0.08 % fuel behind our
-//! own leaders (long_haul_lacc fraction of perfect 0.76 against 0.81).
+//! (decisive evidence, that controller's predictor trained and holding the mix): there it
+//! predicts what the classifier would, which gives no band, and the MPC's band shrink (`[mpc]
+//! band_shrink`) cost 0.04-0.08 % fuel behind our own leaders (long_haul_lacc fraction of
+//! perfect 0.76 against 0.81).
 //!
 //! It also names the controller it believes drives the leader (thesis section 7.2), from the
 //! CC predictor ([`SwitchedArx`]) and the LACC predictor ([`SwitchedGreybox`]). Evidence, in order
@@ -147,6 +148,11 @@ impl Scores {
         (w, mixed)
     }
 }
+
+/// Share of the mix at every scored horizon the believed candidate needs for `auto` to drop
+/// the band: behind PI and human zoo leaders that the classifier calls CC, the learned map shares
+/// the mix, and without their band the follower burned more than with constant speed.
+const RECOGNISED_SHARE: f64 = 0.9;
 
 /// Lead time over which constant speed's share fades out past the longest scored horizon [s].
 /// Constant speed's error keeps growing with the lead time (to twice the variance of the
@@ -447,8 +453,11 @@ impl Predictor for EnsemblePredictor {
         });
         let weights: Vec<[f64; N]> = at.iter().map(|(w, _)| *w).collect();
         let mut out = mix_by_position(&runs, &weights, obs.t, obs.s, horizon.dt);
-        // Recognised: the classifier's evidence is decisive and its candidate trained.
-        let banded = !(self.no_band_when_recognised && believed.is_some());
+        // Recognised: the classifier's evidence is decisive, its candidate trained and holding
+        // the mix at every scored horizon (the prediction is then the classifier's own).
+        let recognised =
+            believed.is_some_and(|b| mixes.iter().all(|(w, _)| w[b] >= RECOGNISED_SHARE));
+        let banded = !(self.no_band_when_recognised && recognised);
         if banded && at.iter().all(|(_, sd)| sd.is_finite()) {
             out.std = Some(at.iter().map(|(_, sd)| *sd).collect());
         }
