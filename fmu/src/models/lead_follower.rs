@@ -88,7 +88,7 @@ const VARIABLES: &[Variable] = &[
     real_parameter("cd_a", vr::CD_A, 5.6, "m2", 1.0, 15.0, "Own drag area c_d A (replaces the preset's)"),
     real_parameter("mu", vr::MU, DRY_ASPHALT_MU, "1", MU.0, MU.1, "Tyre-road friction: the MPC and its emergency law plan braking up to mu m g (set the plant Truck's mu alike)"),
     string_parameter("follower", vr::FOLLOWER, "mpc", "Controller: mpc (leader predictor + fuel-saving MPC) or acc (constant-gap ACC; the predictor then only feeds the prediction outputs)"),
-    string_parameter("predictor", vr::PREDICTOR, "auto", "Leader predictor: auto (classifies the leader's controller and uses the CC or LACC predictor), switched_arx, switched_greybox, arx or constant"),
+    string_parameter("predictor", vr::PREDICTOR, "auto", "Leader predictor: auto (an online mix of the CC and LACC predictors, the learned map and constant speed, weighted by their recent errors; it also names the leader's controller), classifier (the CC or LACC predictor of the controller it names), ensemble, learned, switched_arx, switched_greybox, arx or constant"),
     real_parameter("desired_gap", vr::DESIRED_GAP, DEFAULT_DESIRED_GAP_M, "m", DESIRED_GAP_M.0, DESIRED_GAP_M.1, "Desired bumper-to-bumper gap"),
     real_parameter("safe_gap", vr::SAFE_GAP, 0.0, "m", 0.0, DESIRED_GAP_M.1, "Safe gap, below desired_gap: the MPC's minimum gap and the threshold of its emergency law (0: half the desired gap, as scenario files)"),
     real_parameter("horizon", vr::HORIZON, 150.0, "s", 10.0, 600.0, "Prediction and MPC horizon"),
@@ -135,8 +135,8 @@ pub static DEFINITION: ModelDefinition = ModelDefinition {
     build,
 };
 
-/// The leader predictor named by the `predictor` parameter: `auto` (the controller classifier
-/// running the CC and LACC predictors side by side) or any name of `leadpredict::predict::make`.
+/// The leader predictor named by the `predictor` parameter: `auto` (the online ensemble, which
+/// also names the leader's controller) or any name of `leadpredict::predict::make`.
 pub fn make_predictor(name: &str, road: &Arc<Road>) -> Result<Box<dyn Predictor>, String> {
     leadpredict::predict::make(name, road.clone())
         .map_err(|e| format!("predictor = {name:?} refused: {e}"))
