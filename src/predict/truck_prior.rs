@@ -13,13 +13,13 @@
 //! 12), a third to two thirds of that trip.
 //!
 //! The prior is a guess about a truck nobody described, so it scores its own predictions like
-//! the grey box does ([`Validation`]): every 10 s it stores its 150 s prediction and later
+//! the grey box does ([`SelfCheck`]): every 10 s it stores its 150 s prediction and later
 //! compares it with what was measured, next to constant speed; while it is the worse of the two
 //! it predicts constant speed (`is_trained` false).
 
 use std::collections::VecDeque;
 
-use super::switched_greybox::self_check::{DuePoints, Validation};
+use super::switched_greybox::self_check::SelfCheck;
 use super::{ConstantSpeed, Horizon, Observation, Predictor, RoadMap, Trajectory};
 use crate::control::SetSpeeds;
 use crate::sysid::stats::{self, Histogram, LsLine};
@@ -49,11 +49,8 @@ const MODE_STD: f64 = 0.15;
 /// Samples of the local line that takes the radar noise off the current speed (5 s, as the grey
 /// box's) and of the smoothed speed whose maximum raises the downhill cap.
 const CURRENT_SPEED_SAMPLES: usize = 5;
-/// Time between two self-checks and the horizon points each one scores [s].
-const CHECK_EVERY_S: f64 = 10.0;
-const CHECK_STEPS_S: [f64; 15] = [
-    10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0, 90.0, 100.0, 110.0, 120.0, 130.0, 140.0, 150.0,
-];
+/// Step of the predictions stored for the self-check [s]: its points are 10 s apart.
+const CHECK_DT_S: f64 = 10.0;
 
 /// Wheel forces of the truck in the gear it would use, tabulated over speed.
 #[derive(Debug, Clone)]
@@ -64,9 +61,8 @@ struct Forces {
     coast: Vec<f64>,
     /// Equivalent inertia in top gear [kg].
     m_tot: f64,
-    k_a: f64,
-    k_r: f64,
-    k_g: f64,
+    /// The truck, for its road resistance.
+    params: TruckParams,
 }
 
 impl Forces {
@@ -80,9 +76,7 @@ impl Forces {
                 .map(|i| p.k_e(top) * p.coast_torque(v(i), top))
                 .collect(),
             m_tot: p.m_tot(top),
-            k_a: p.k_a(),
-            k_r: p.k_r(),
-            k_g: p.k_g(),
+            params: p.clone(),
         }
     }
 
@@ -93,13 +87,9 @@ impl Forces {
         t[i] + w * (t[i + 1] - t[i])
     }
 
-    fn resistance(&self, v: f64, alpha: f64) -> f64 {
-        self.k_a * v * v + self.k_r * alpha.cos() + self.k_g * alpha.sin()
-    }
-
     /// Accelerations at full load and coasting [m/s^2].
     fn accelerations(&self, v: f64, alpha: f64) -> (f64, f64) {
-        let r = self.resistance(v, alpha);
+        let r = self.params.resistance(v, alpha);
         (
             (Self::table(&self.full, v) - r) / self.m_tot,
             (Self::table(&self.coast, v) - r) / self.m_tot,
@@ -159,21 +149,12 @@ impl SpeedEstimates {
     }
 }
 
-/// A stored own prediction: the constant-speed prediction of its time and the predicted points.
-#[derive(Debug, Clone)]
-struct Check {
-    v_const: f64,
-    points: DuePoints<f64>,
-}
-
 pub struct TruckPrior {
     road: RoadMap,
     forces: Forces,
     recent: VecDeque<Observation>,
     speeds: SpeedEstimates,
-    checks: VecDeque<Check>,
-    next_check_t: f64,
-    validation: Validation,
+    self_check: SelfCheck,
 }
 
 impl TruckPrior {
@@ -185,9 +166,7 @@ impl TruckPrior {
             forces: Forces::of(own),
             recent: VecDeque::with_capacity(CURRENT_SPEED_SAMPLES + 1),
             speeds: SpeedEstimates::new(own_speeds),
-            checks: VecDeque::new(),
-            next_check_t: f64::NEG_INFINITY,
-            validation: Validation::default(),
+            self_check: SelfCheck::default(),
         }
     }
 
@@ -219,36 +198,6 @@ impl TruckPrior {
         }
         Trajectory::from_speeds(now.t, now.s, dt, v)
     }
-
-    fn score_checks(&mut self, obs: &Observation) {
-        let val = &mut self.validation;
-        val.forget_until(obs.t);
-        for c in self.checks.iter_mut() {
-            c.points
-                .mature(obs.t, |vp| val.add(vp - obs.v, c.v_const - obs.v));
-        }
-        self.checks.retain(|c| !c.points.is_empty());
-    }
-
-    fn issue_check(&mut self, now: &Observation) {
-        if now.t < self.next_check_t {
-            return;
-        }
-        self.next_check_t = now.t + CHECK_EVERY_S;
-        let h = Horizon {
-            length_s: CHECK_STEPS_S[CHECK_STEPS_S.len() - 1],
-            dt: CHECK_STEPS_S[0],
-        };
-        let pred = self.model_prediction(now, &h);
-        let mut points = DuePoints::default();
-        for (t, v) in pred.t.iter().zip(&pred.v).skip(1) {
-            points.push(*t, *v);
-        }
-        self.checks.push_back(Check {
-            v_const: now.v,
-            points,
-        });
-    }
 }
 
 impl Predictor for TruckPrior {
@@ -275,8 +224,15 @@ impl Predictor for TruckPrior {
             let mean = self.recent.iter().map(|o| o.v).sum::<f64>() / self.recent.len() as f64;
             self.speeds.max_smoothed = self.speeds.max_smoothed.max(mean);
         }
-        self.score_checks(obs);
-        self.issue_check(&now);
+        self.self_check.score(obs);
+        if self.self_check.due(now.t) {
+            let h = Horizon {
+                length_s: SelfCheck::HORIZON_S,
+                dt: CHECK_DT_S,
+            };
+            let p = self.model_prediction(&now, &h);
+            self.self_check.store(now.t, Some(p));
+        }
     }
 
     fn predict(&self, horizon: &Horizon) -> Trajectory {
@@ -292,7 +248,7 @@ impl Predictor for TruckPrior {
 
     /// Trusted from the first sample until its own checked errors exceed constant speed's.
     fn is_trained(&self) -> bool {
-        self.validation.trusts_model()
+        self.self_check.validation().trusts_model()
     }
 
     /// Counted in samples of about 1 s (the level-road histogram, the 5-sample speed line).
@@ -303,8 +259,6 @@ impl Predictor for TruckPrior {
     fn reset(&mut self) {
         self.recent.clear();
         self.speeds = SpeedEstimates::new(self.speeds.own);
-        self.checks.clear();
-        self.next_check_t = f64::NEG_INFINITY;
-        self.validation = Validation::default();
+        self.self_check = SelfCheck::default();
     }
 }

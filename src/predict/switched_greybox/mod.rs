@@ -47,7 +47,7 @@ use crate::control::ControllerKind;
 use crate::sysid::stats::{self, Histogram};
 pub use estimation::ModeModel;
 use estimation::SegmentFit;
-use self_check::Check;
+use self_check::SelfCheck;
 pub use self_check::Validation;
 use start_rule::DownhillEvent;
 pub use start_rule::StartRule;
@@ -124,12 +124,9 @@ pub struct SwitchedGreybox {
     noise_std: f64,
     /// Evidence for look-ahead: profiles with a coasting dip vs downhills taken without one.
     lacc_votes: (usize, usize),
-    /// Own predictions waiting for the leader to reach them (self-validation, bounded).
-    checks: VecDeque<Check>,
-    next_check_t: f64,
-    /// Exponentially forgotten squared errors of the model and of constant speed on matured
-    /// checks, and their weight.
-    validation: Validation,
+    /// Own predictions waiting for the leader to reach them, and their scores against constant
+    /// speed's.
+    self_check: SelfCheck,
 }
 
 /// Bin width of the speed histograms [m/s]: well below the radar noise (0.125 m/s, section
@@ -172,9 +169,7 @@ impl SwitchedGreybox {
             model: None,
             noise_std: INITIAL_NOISE_STD,
             lacc_votes: (0, 0),
-            checks: VecDeque::new(),
-            next_check_t: f64::NEG_INFINITY,
-            validation: Validation::default(),
+            self_check: SelfCheck::default(),
         }
     }
 
@@ -271,7 +266,7 @@ impl Predictor for SwitchedGreybox {
             self.refit();
             self.next_refit_t = obs.t + self.config.refit_period_s;
         }
-        self.score_checks(obs);
+        self.self_check.score(obs);
         self.issue_check(obs);
     }
 
@@ -301,7 +296,9 @@ impl Predictor for SwitchedGreybox {
             (Some(a), Some(b)) => b.t - a >= self.config.min_observed_s,
             _ => false,
         };
-        observed && self.model.is_some_and(|m| m.coast.is_some()) && self.validation.trusts_model()
+        observed
+            && self.model.is_some_and(|m| m.coast.is_some())
+            && self.self_check.validation().trusts_model()
     }
 
     fn estimates(&self) -> Estimates {

@@ -6,7 +6,7 @@
 use std::collections::VecDeque;
 
 use super::{push_capped, SwitchedGreybox};
-use crate::predict::{Horizon, Observation};
+use crate::predict::{Horizon, Observation, Trajectory};
 
 /// An observation measures a predicted point when it is at most this far from the point's time
 /// [s]: half the 1 s sample period the predictors run at, so each point meets one observation.
@@ -55,7 +55,7 @@ impl<P> DuePoints<P> {
 
 /// One of the predictor's own predictions, scored against later measurements.
 #[derive(Debug, Clone)]
-pub(super) struct Check {
+struct Check {
     /// Speed at issue (what constant speed predicts) [m/s].
     v_const: f64,
     /// Predicted speeds at the scored horizon points.
@@ -133,10 +133,32 @@ const VALIDATION_TAU_S: f64 = 300.0;
 /// structurally complete model is used.
 const VALIDATION_MIN_WEIGHT: f64 = 30.0;
 
-impl SwitchedGreybox {
+/// A predictor's self-check: its stored own predictions, their scores and the verdict (the grey
+/// box's and the truck prior's).
+#[derive(Debug, Clone)]
+pub(crate) struct SelfCheck {
+    checks: VecDeque<Check>,
+    next_check_t: f64,
+    validation: Validation,
+}
+
+impl Default for SelfCheck {
+    fn default() -> Self {
+        SelfCheck {
+            checks: VecDeque::new(),
+            next_check_t: f64::NEG_INFINITY,
+            validation: Validation::default(),
+        }
+    }
+}
+
+impl SelfCheck {
+    /// Length of the stored predictions [s]: the last scored point.
+    pub(crate) const HORIZON_S: f64 = CHECK_STEPS_S[CHECK_STEPS_S.len() - 1];
+
     /// Scores the matured points of earlier self-predictions against the measured speed (the
     /// radar noise adds the same variance to both errors).
-    pub(super) fn score_checks(&mut self, obs: &Observation) {
+    pub(crate) fn score(&mut self, obs: &Observation) {
         let v = &mut self.validation;
         v.forget_until(obs.t);
         for c in self.checks.iter_mut() {
@@ -146,18 +168,16 @@ impl SwitchedGreybox {
         self.checks.retain(|c| !c.points.is_empty());
     }
 
-    /// Every [`CHECK_EVERY_S`] stores the model's prediction (trusted or not) at the scored
-    /// horizon points.
-    pub(super) fn issue_check(&mut self, obs: &Observation) {
-        if obs.t < self.next_check_t {
-            return;
-        }
-        self.next_check_t = obs.t + CHECK_EVERY_S;
-        let h = Horizon {
-            length_s: CHECK_STEPS_S[CHECK_STEPS_S.len() - 1],
-            dt: 1.0,
-        };
-        if let Some(p) = self.model_prediction(&h) {
+    /// Whether a new check is due at `t` (every [`CHECK_EVERY_S`]).
+    pub(crate) fn due(&self, t: f64) -> bool {
+        t >= self.next_check_t
+    }
+
+    /// Stores the model's prediction made at `t` (trusted or not; None: nothing this time) at the
+    /// scored horizon points; the next check is due [`CHECK_EVERY_S`] later either way.
+    pub(crate) fn store(&mut self, t: f64, prediction: Option<Trajectory>) {
+        self.next_check_t = t + CHECK_EVERY_S;
+        if let Some(p) = prediction {
             let mut points = DuePoints::default();
             for dt in CHECK_STEPS_S {
                 points.push(p.t[0] + dt, p.speed_at(p.t[0] + dt));
@@ -175,8 +195,27 @@ impl SwitchedGreybox {
     }
 
     /// The self-validation scores (model vs constant speed on its own matured predictions).
-    pub fn validation(&self) -> Validation {
+    pub(crate) fn validation(&self) -> Validation {
         self.validation
+    }
+}
+
+impl SwitchedGreybox {
+    /// Every [`CHECK_EVERY_S`] stores the model's prediction (trusted or not).
+    pub(super) fn issue_check(&mut self, obs: &Observation) {
+        if self.self_check.due(obs.t) {
+            let h = Horizon {
+                length_s: SelfCheck::HORIZON_S,
+                dt: 1.0,
+            };
+            let p = self.model_prediction(&h);
+            self.self_check.store(obs.t, p);
+        }
+    }
+
+    /// The self-validation scores (model vs constant speed on its own matured predictions).
+    pub fn validation(&self) -> Validation {
+        self.self_check.validation()
     }
 }
 
