@@ -26,7 +26,8 @@ stamp=.venv/.requirements.sha
 want=$(sha256sum tests/python/requirements.txt | cut -d' ' -f1)
 if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
   echo "setup: installing tests/python/requirements.txt into .venv"
-  .venv/bin/pip install -q --disable-pip-version-check -r tests/python/requirements.txt
+  # --no-cache-dir: the wheels (SUMO, Ray) would be stored twice; a CI run died of a full disk.
+  .venv/bin/pip install -q --disable-pip-version-check --no-cache-dir -r tests/python/requirements.txt
   echo "$want" > "$stamp"
 fi
 
