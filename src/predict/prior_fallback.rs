@@ -14,8 +14,10 @@ pub enum UntrainedFallback {
     /// Constant speed (the thesis' baseline).
     Constant,
     /// The [`TruckPrior`]: a truck made like the follower, under CC with downhill speed control.
-    /// The default: SUMO hilly20, 10 seeds, the predictor followers' saving against constant
-    /// speed 1.10 -> 2.95 % and 38 -> 14 of 49 followers over 1.3x their leader's brake energy.
+    /// The default: SUMO hilly20, 10 seeds, the prior alone (before `auto` became the ensemble;
+    /// README.md has today's figures) moved the predictor followers' saving against constant
+    /// speed from 1.10 to 2.95 % and the followers over 1.3x their leader's brake energy from 38
+    /// to 14 of 49.
     #[default]
     TruckPrior,
 }
