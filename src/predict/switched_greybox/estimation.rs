@@ -37,6 +37,13 @@ const SETTLE_SAMPLES: usize = 15;
 /// Longest gap between a dip and the following rise for both to be one LACC profile [s]
 /// (the leader's coast ends at the dip, the downhill's pull begins within seconds).
 const DIP_TO_RISE_MAX_GAP_S: f64 = 20.0;
+/// Grade coefficients a truck can have [m/s^2 per rad]: `-g * m / m_tot`, the rotating inertia
+/// adding at most a few tens of percent to the mass (as [`SegmentFit::plausible`] checks per
+/// segment).
+const GRAVITY_COEFFICIENTS: std::ops::RangeInclusive<f64> = -1.5 * G..=-0.5 * G;
+/// The grade coefficient a pooled fit falls back to: a loaded truck's rotating parts add about
+/// 5 % to its mass.
+const PINNED_GRAVITY: f64 = -G / 1.05;
 
 /// Within-segment centred least-squares statistics for the regressors (int alpha, t, int 1/v):
 /// every segment has its own free initial speed, so only centred sums are pooled.
@@ -108,7 +115,7 @@ impl SegmentFit {
         };
         let c1 = (inv * Vector2::new(self.sxy[0], self.sxy[1]))[0];
         let c1_std = noise_std * inv[(0, 0)].max(0.0).sqrt();
-        c1_std > 0.25 * G || (-1.5 * G..=-0.5 * G).contains(&c1)
+        c1_std > 0.25 * G || GRAVITY_COEFFICIENTS.contains(&c1)
     }
 }
 
@@ -151,18 +158,58 @@ impl ModeModel {
             })
         };
         // The power term is only identifiable when the speed varied a lot (long climbs).
-        if power_term && v_hi - v_lo > POWER_TERM_MIN_SPEED_RANGE {
-            if let Some(th) = sxx.try_inverse().map(|inv| inv * sxy) {
-                if th[0] < 0.0 && th[2] > 0.0 {
+        let with_power = power_term && v_hi - v_lo > POWER_TERM_MIN_SPEED_RANGE;
+        let free = with_power
+            .then(|| sxx.try_inverse().map(|inv| inv * sxy))
+            .flatten()
+            .filter(|th| th[0] < 0.0 && th[2] > 0.0)
+            .map(|th| ModeModel {
+                c0: th[1],
+                c1: th[0],
+                cp: th[2],
+            })
+            .or_else(|| two(&sxx, &sxy));
+        match free {
+            Some(m) if GRAVITY_COEFFICIENTS.contains(&m.c1) => Some(m),
+            _ => Self::fit_with_gravity(&sxx, &sxy, with_power),
+        }
+    }
+
+    /// The fit with the grade coefficient held at [`PINNED_GRAVITY`], for pooled segments whose
+    /// free fit gives one no truck can have: where the segments barely vary the grade (a 40 t
+    /// truck at 76.5 km/h rarely runs at full load), the offset and the grade term trade
+    /// against each other. A full-load model fitted freely there had c1 = -2.5 m/s^2 and a
+    /// truck decelerating at full load on level road, so the grey box predicted a 4 m/s slowdown
+    /// up every 1 % climb its leader took at cruise speed (zoo-like LACC leader, 40 t, 76.5 / 81.5
+    /// km/h, long-haul road: self-check distrusted it for most of the trip).
+    fn fit_with_gravity(
+        sxx: &Matrix3<f64>,
+        sxy: &Vector3<f64>,
+        with_power: bool,
+    ) -> Option<ModeModel> {
+        let c1 = PINNED_GRAVITY;
+        // Residual regression of v - c1 * int(alpha) on int(t) (and int(1/v)).
+        let rhs = |i: usize| sxy[i] - c1 * sxx[(i, 0)];
+        if with_power {
+            let m = Matrix2::new(sxx[(1, 1)], sxx[(1, 2)], sxx[(2, 1)], sxx[(2, 2)]);
+            if let Some(th) = m
+                .try_inverse()
+                .map(|inv| inv * Vector2::new(rhs(1), rhs(2)))
+            {
+                if th[1] > 0.0 {
                     return Some(ModeModel {
-                        c0: th[1],
-                        c1: th[0],
-                        cp: th[2],
+                        c0: th[0],
+                        c1,
+                        cp: th[1],
                     });
                 }
             }
         }
-        two(&sxx, &sxy)
+        (sxx[(1, 1)] > 0.0).then(|| ModeModel {
+            c0: rhs(1) / sxx[(1, 1)],
+            c1,
+            cp: 0.0,
+        })
     }
 }
 
@@ -393,7 +440,11 @@ impl SwitchedGreybox {
         let band = (4.0 * self.noise_std / smoothed_samples().sqrt()).max(MIN_BAND);
         self.segment(v_cc, v_dhsc, band);
         let coast = ModeModel::fit(&self.coast_segments, false);
-        let drive = ModeModel::fit(&self.drive_segments, true);
+        // A truck seen cruising at v_CC on level road has traction to spare there at full
+        // load; a drive model without it was fitted on segments that were not at full load
+        // (a 40 t leader at 76.5 km/h seldom runs out of power): no model is then better than
+        // one that loses speed up every gentle climb (see `fit_with_gravity`).
+        let drive = ModeModel::fit(&self.drive_segments, true).filter(|d| d.accel(0.0, v_cc) > 0.0);
         let mut model = GreyboxModel {
             v_cc,
             v_dhsc,
@@ -520,6 +571,41 @@ mod tests {
         assert!(!with_c1(-3.0 * G).plausible(0.01));
         // With noise too large to pin the coefficient down, the segment is kept.
         assert!(with_c1(0.9 * G).plausible(1e3));
+    }
+
+    #[test]
+    fn a_pooled_fit_with_a_grade_coefficient_no_truck_has_falls_back_to_gravity() {
+        // Speeds that follow a = 0.2 - 0.25 g alpha (what part-load recoveries over gentle
+        // grades can look like): a truck's grade term is about -g / 1.05.
+        let odd = ModeModel {
+            c0: 0.2,
+            c1: -0.25 * G,
+            cp: 0.0,
+        };
+        let segs: VecDeque<SegmentFit> = [drive(20.0, odd, angles(40))]
+            .iter()
+            .map(|s| SegmentFit::from_samples(s).unwrap())
+            .collect();
+        let fit = ModeModel::fit(&segs, false).unwrap();
+        assert_eq!(fit.c1, PINNED_GRAVITY);
+        // The offset is refitted around the pinned term: at the segment's mean grade (-0.0055)
+        // the acceleration stays near what was observed (0.22 m/s^2; within 15 %: the grade and
+        // the time regressors of a 40 s segment are correlated, so the offset moves a little).
+        let alpha_mean = angles(40).sum::<f64>() / 40.0;
+        let (a_fit, a_obs) = (fit.accel(alpha_mean, 20.0), odd.accel(alpha_mean, 20.0));
+        assert!((a_fit - a_obs).abs() < 0.15 * a_obs, "{a_fit} vs {a_obs}");
+        // A plausible free fit is kept as it is.
+        let truck = ModeModel {
+            c0: 0.2,
+            c1: -0.9 * G,
+            cp: 0.0,
+        };
+        let segs: VecDeque<SegmentFit> = [drive(20.0, truck, angles(40))]
+            .iter()
+            .map(|s| SegmentFit::from_samples(s).unwrap())
+            .collect();
+        let fit = ModeModel::fit(&segs, false).unwrap();
+        assert!((fit.c1 - truck.c1).abs() < 1e-9, "{fit:?}");
     }
 
     #[test]
