@@ -8,7 +8,7 @@ use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
 
 use super::start_rule::DownhillEvent;
 use super::{push_capped, GreyboxModel, Sample, StartRule, SwitchedGreybox, HIST_BIN};
-use crate::sysid::stats::moving_average;
+use crate::sysid::stats::{self, moving_average};
 use crate::units::G;
 
 /// Samples of all speeds needed before their histogram mode stands in for v_CC.
@@ -41,6 +41,8 @@ const DIP_TO_RISE_MAX_GAP_S: f64 = 20.0;
 /// adding at most a few tens of percent to the mass (as [`SegmentFit::plausible`] checks per
 /// segment).
 const GRAVITY_COEFFICIENTS: std::ops::RangeInclusive<f64> = -1.5 * G..=-0.5 * G;
+/// Share of the climbing samples at v_CC whose grade the leader is taken to hold at full load.
+const HELD_QUANTILE: f64 = 0.9;
 /// The grade coefficient a pooled fit falls back to: a loaded truck's rotating parts add about
 /// 5 % to its mass.
 const PINNED_GRAVITY: f64 = -G / 1.05;
@@ -431,6 +433,26 @@ impl SwitchedGreybox {
         }
     }
 
+    /// A full-load model from what the leader was seen to hold: v_CC up to the grade below
+    /// which it spent [`HELD_QUANTILE`] of its climbing time at v_CC, and beyond it the
+    /// speed lost to gravity (the pinned coefficient). Neither a truck that holds its speed up
+    /// every climb (with that, the SUMO bench's followers spent 712 instead of 152 s below the
+    /// safe distance, seed 1) nor one that slows on level road.
+    fn held_climb_model(&self, v_cc: f64, band: f64) -> ModeModel {
+        let climbing_at_cruise: Vec<f64> = self
+            .history
+            .iter()
+            .filter(|q| q.alpha > 0.0 && (q.v - v_cc).abs() <= band)
+            .map(|q| q.alpha)
+            .collect();
+        let held = stats::quantile(&climbing_at_cruise, HELD_QUANTILE).unwrap_or(0.0);
+        ModeModel {
+            c0: -PINNED_GRAVITY * held,
+            c1: PINNED_GRAVITY,
+            cp: 0.0,
+        }
+    }
+
     pub(super) fn refit(&mut self) {
         self.estimate_noise();
         let Some((v_cc, v_dhsc)) = self.histogram_mode() else {
@@ -442,9 +464,15 @@ impl SwitchedGreybox {
         let coast = ModeModel::fit(&self.coast_segments, false);
         // A truck seen cruising at v_CC on level road has traction to spare there at full
         // load; a drive model without it was fitted on segments that were not at full load
-        // (a 40 t leader at 76.5 km/h seldom runs out of power): no model is then better than
-        // one that loses speed up every gentle climb (see `fit_with_gravity`).
-        let drive = ModeModel::fit(&self.drive_segments, true).filter(|d| d.accel(0.0, v_cc) > 0.0);
+        // (a 40 t leader at 76.5 km/h seldom runs out of power, see `fit_with_gravity`) and
+        // had it lose speed up every gentle climb: it is replaced by what the leader has shown.
+        let drive = ModeModel::fit(&self.drive_segments, true).map(|d| {
+            if d.accel(0.0, v_cc) > 0.0 {
+                d
+            } else {
+                self.held_climb_model(v_cc, band)
+            }
+        });
         let mut model = GreyboxModel {
             v_cc,
             v_dhsc,
@@ -606,6 +634,35 @@ mod tests {
             .collect();
         let fit = ModeModel::fit(&segs, false).unwrap();
         assert!((fit.c1 - truck.c1).abs() < 1e-9, "{fit:?}");
+    }
+
+    #[test]
+    fn the_full_load_model_from_what_the_leader_held_loses_speed_only_up_steeper_climbs() {
+        let road = Arc::new(RoadBuilder::new("flat", 10.0).flat(50_000.0).build());
+        let mut p = SwitchedGreybox::new(road);
+        let v_cc = 21.0;
+        // Cruising at v_CC on level road and on climbs of up to 1 %, and crawling at 18 m/s up
+        // 3 % (not at v_CC: that says nothing about what it holds).
+        for k in 0..1200 {
+            let (v, alpha) = match k % 3 {
+                0 => (v_cc, 0.0),
+                1 => (v_cc, 0.01 * ((k / 3) % 10 + 1) as f64 / 10.0),
+                _ => (18.0, 0.03),
+            };
+            p.history.push_back(Sample {
+                t: k as f64,
+                s: 20.0 * k as f64,
+                v,
+                alpha,
+            });
+        }
+        let m = p.held_climb_model(v_cc, 0.2);
+        // Traction to spare on level road, about none at the 90 % quantile of the held grades
+        // (0.9-1 %), and beyond it gravity's share of each extra percent (-g / 1.05).
+        assert!(m.accel(0.0, v_cc) > 0.08, "{m:?}");
+        assert!(m.accel(0.0095, v_cc).abs() < 0.01, "{m:?}");
+        let per_percent = m.accel(0.03, v_cc) - m.accel(0.02, v_cc);
+        assert!((per_percent - PINNED_GRAVITY * 0.01).abs() < 1e-12, "{m:?}");
     }
 
     #[test]
