@@ -237,6 +237,42 @@ fn set_speed_is_learned_not_assumed() {
 }
 
 #[test]
+fn a_leader_that_seldom_runs_at_full_load_is_predicted_as_well() {
+    // 76.5 / 81.5 km/h: this 40 t truck holds its cruise speed up nearly every climb of the
+    // road, so what the grey box sees below v_CC is mostly not full load. Its pooled full-load
+    // fit once had the truck slow down up every 1 % climb; the self-check then distrusted the
+    // grey box for most of the trip (trained 30 %, 60-150 s RMSE 1 % above constant speed).
+    // Held to issue 11's generalization bar: 30 % below constant speed at 60-150 s.
+    use leadpredict::control;
+    use leadpredict::study::{simulate_leader_log, LeaderLogOptions};
+    let sp = SetSpeeds {
+        v_cc: 76.5 / 3.6,
+        v_dhsc: 81.5 / 3.6,
+    };
+    let mut c = control::make(ControllerKind::Lacc, sp);
+    let log = simulate_leader_log(
+        &road(),
+        leadpredict::vehicle::presets::vecto40t(),
+        c.as_mut(),
+        sp,
+        &LeaderLogOptions {
+            seed: 11,
+            ..Default::default()
+        },
+    );
+    let mut p = SwitchedGreybox::new(road());
+    let r = evaluate_log(&log, &mut p, TRAIN_S, 150.0).expect("evaluation");
+    let hm = &r.horizon_mode;
+    assert!(hm.trained_fraction > 0.9, "{r}");
+    assert!(
+        hm.rmse_60_150 <= 0.7 * hm.constant_rmse_60_150,
+        "60-150 s: {:.3} vs constant {:.3}",
+        hm.rmse_60_150,
+        hm.constant_rmse_60_150
+    );
+}
+
+#[test]
 fn cc_leader_is_learned_without_look_ahead() {
     let mut p = SwitchedGreybox::new(road());
     observe_all(&mut p, cc_log(), f64::INFINITY);
