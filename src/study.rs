@@ -116,7 +116,17 @@ pub fn long_haul_road(manifest_dir: &Path) -> anyhow::Result<Road> {
 
 /// A leader on `road` with the acceptance set-up: vecto40t, v_CC 80 / v_DHSC 84 km/h, 1 s log.
 pub fn default_leader(road: &Road, kind: ControllerKind, seed: u64) -> LeaderLog {
-    let speeds = SetSpeeds::default();
+    vecto40t_leader(road, kind, SetSpeeds::default(), seed)
+}
+
+/// A vecto40t leader on `road` driven by `kind` at `speeds`, logged every 1 s with the
+/// thesis' radar noise.
+pub fn vecto40t_leader(
+    road: &Road,
+    kind: ControllerKind,
+    speeds: SetSpeeds,
+    seed: u64,
+) -> LeaderLog {
     let mut c = control::make(kind, speeds);
     simulate_leader_log(
         road,

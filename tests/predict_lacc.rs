@@ -10,7 +10,7 @@ use leadpredict::evaluate::{evaluate_log, EvaluationReport, LeaderLog};
 use leadpredict::predict::switched_greybox::StartRule;
 use leadpredict::predict::{ConstantSpeed, Horizon, Observation, Predictor, SwitchedGreybox};
 use leadpredict::road::Road;
-use leadpredict::study::default_leader;
+use leadpredict::study::{default_leader, vecto40t_leader};
 
 const ROAD: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
@@ -214,23 +214,11 @@ fn assert_set_speeds(p: &SwitchedGreybox, sp: SetSpeeds) {
 #[test]
 fn set_speed_is_learned_not_assumed() {
     // Another tuning: 70 / 76 km/h. Nothing in the predictor knows the defaults.
-    use leadpredict::control;
-    use leadpredict::study::{simulate_leader_log, LeaderLogOptions};
     let sp = SetSpeeds {
         v_cc: 70.0 / 3.6,
         v_dhsc: 76.0 / 3.6,
     };
-    let mut c = control::make(ControllerKind::Lacc, sp);
-    let log = simulate_leader_log(
-        &road(),
-        leadpredict::vehicle::presets::vecto40t(),
-        c.as_mut(),
-        sp,
-        &LeaderLogOptions {
-            seed: 5,
-            ..Default::default()
-        },
-    );
+    let log = vecto40t_leader(&road(), ControllerKind::Lacc, sp, 5);
     let mut p = SwitchedGreybox::new(road());
     observe_all(&mut p, &log, f64::INFINITY);
     assert_set_speeds(&p, sp);
@@ -243,23 +231,11 @@ fn a_leader_that_seldom_runs_at_full_load_is_predicted_as_well() {
     // fit once had the truck slow down up every 1 % climb; the self-check then distrusted the
     // grey box for most of the trip (trained 30 %, 60-150 s RMSE 1 % above constant speed).
     // Held to issue 11's generalization bar: 30 % below constant speed at 60-150 s.
-    use leadpredict::control;
-    use leadpredict::study::{simulate_leader_log, LeaderLogOptions};
     let sp = SetSpeeds {
         v_cc: 76.5 / 3.6,
         v_dhsc: 81.5 / 3.6,
     };
-    let mut c = control::make(ControllerKind::Lacc, sp);
-    let log = simulate_leader_log(
-        &road(),
-        leadpredict::vehicle::presets::vecto40t(),
-        c.as_mut(),
-        sp,
-        &LeaderLogOptions {
-            seed: 11,
-            ..Default::default()
-        },
-    );
+    let log = vecto40t_leader(&road(), ControllerKind::Lacc, sp, 11);
     let mut p = SwitchedGreybox::new(road());
     let r = evaluate_log(&log, &mut p, TRAIN_S, 150.0).expect("evaluation");
     let hm = &r.horizon_mode;

@@ -524,6 +524,13 @@ mod tests {
         out
     }
 
+    /// One segment fit per sample run.
+    fn segments(runs: &[Vec<Sample>]) -> VecDeque<SegmentFit> {
+        runs.iter()
+            .map(|s| SegmentFit::from_samples(s).unwrap())
+            .collect()
+    }
+
     fn angles(n: usize) -> impl Iterator<Item = f64> {
         (0..n).map(|k| -0.02 + 0.001 * (k % 30) as f64)
     }
@@ -536,13 +543,10 @@ mod tests {
             cp: 0.0,
         };
         // Two segments with their own initial speeds: only the centred sums are pooled.
-        let segs: VecDeque<SegmentFit> = [
+        let segs = segments(&[
             drive(21.0, coast, angles(40)),
             drive(23.0, coast, angles(25)),
-        ]
-        .iter()
-        .map(|s| SegmentFit::from_samples(s).unwrap())
-        .collect();
+        ]);
         let fit = ModeModel::fit(&segs, false).unwrap();
         assert!(
             (fit.c0 - coast.c0).abs() < 1e-9 && (fit.c1 - coast.c1).abs() < 1e-9,
@@ -610,11 +614,7 @@ mod tests {
             c1: -0.25 * G,
             cp: 0.0,
         };
-        let segs: VecDeque<SegmentFit> = [drive(20.0, odd, angles(40))]
-            .iter()
-            .map(|s| SegmentFit::from_samples(s).unwrap())
-            .collect();
-        let fit = ModeModel::fit(&segs, false).unwrap();
+        let fit = ModeModel::fit(&segments(&[drive(20.0, odd, angles(40))]), false).unwrap();
         assert_eq!(fit.c1, PINNED_GRAVITY);
         // The offset is refitted around the pinned term: at the segment's mean grade (-0.0055)
         // the acceleration stays near what was observed (0.22 m/s^2; within 15 %: the grade and
@@ -628,11 +628,7 @@ mod tests {
             c1: -0.9 * G,
             cp: 0.0,
         };
-        let segs: VecDeque<SegmentFit> = [drive(20.0, truck, angles(40))]
-            .iter()
-            .map(|s| SegmentFit::from_samples(s).unwrap())
-            .collect();
-        let fit = ModeModel::fit(&segs, false).unwrap();
+        let fit = ModeModel::fit(&segments(&[drive(20.0, truck, angles(40))]), false).unwrap();
         assert!((fit.c1 - truck.c1).abs() < 1e-9, "{fit:?}");
     }
 
