@@ -109,6 +109,8 @@ pub struct LookAheadCruiseControl {
     cc: CruiseControl,
     mode: LaccMode,
     next_plan_t: f64,
+    /// The look-ahead model's forces of the truck last planned for.
+    table: Option<PlanTable>,
 }
 
 impl LookAheadCruiseControl {
@@ -123,7 +125,15 @@ impl LookAheadCruiseControl {
             cc: CruiseControl::new(speeds),
             mode: LaccMode::Cruise,
             next_plan_t: f64::NEG_INFINITY,
+            table: None,
         }
+    }
+
+    /// The controller with its look-ahead model built for `params` ahead of its first re-plan
+    /// (a copy made for many short simulations does not build it again).
+    pub fn for_truck(mut self, params: &TruckParams) -> Self {
+        self.table = Some(PlanTable::of(params));
+        self
     }
 
     /// The current mode (for logs).
@@ -143,8 +153,16 @@ impl LookAheadCruiseControl {
     fn replan(&mut self, truck: &Truck, road: &Road) {
         let sp = self.speeds;
         let cfg = self.config;
+        if !self
+            .table
+            .as_ref()
+            .is_some_and(|t| t.is_for(&truck.params))
+        {
+            self.table = Some(PlanTable::of(&truck.params));
+        }
         let model = Lookahead {
             params: &truck.params,
+            table: self.table.as_ref().expect("built above"),
             road,
             ds: cfg.plan_ds_m,
             steps: (cfg.preview_m / cfg.plan_ds_m).ceil() as usize,
@@ -275,9 +293,67 @@ struct Outcome {
     drop_start_m: Option<f64>,
 }
 
+/// Speed step of the look-ahead model's force tables [m/s] and their last speed (beyond the
+/// EU limiter and any downhill cap).
+const PLAN_TABLE_DV: f64 = 0.05;
+const PLAN_TABLE_MAX_V: f64 = 40.0;
+
+/// The speed-dependent part of the look-ahead model, tabulated per truck: in the gear the shift
+/// strategy would pick, the equivalent inertia and the engine's drag force, and the full-load
+/// traction over all gears. Why: evaluated at every step of every look-ahead run, these were
+/// two thirds of the controller's cost (a dozen torque-curve lookups per step), and the truck
+/// prior simulates this controller over the MPC's whole horizon. Linear interpolation at 0.05
+/// m/s is exact within a gear and smooths a gear change over one step.
+#[derive(Debug, Clone)]
+struct PlanTable {
+    /// Mass, drag area, rolling resistance and final drive of the truck it was built for.
+    key: [f64; 4],
+    m_tot: Vec<f64>,
+    coast_force: Vec<f64>,
+    full_force: Vec<f64>,
+}
+
+impl PlanTable {
+    fn key_of(p: &TruckParams) -> [f64; 4] {
+        [p.mass_kg, p.cd_a_m2, p.c_r, p.final_drive]
+    }
+
+    fn of(p: &TruckParams) -> PlanTable {
+        let n = (PLAN_TABLE_MAX_V / PLAN_TABLE_DV).round() as usize + 1;
+        let v = |i: usize| i as f64 * PLAN_TABLE_DV;
+        let gear = |i: usize| p.shift.initial_gear(p, v(i));
+        PlanTable {
+            key: Self::key_of(p),
+            m_tot: (0..n).map(|i| p.m_tot(gear(i))).collect(),
+            coast_force: (0..n)
+                .map(|i| p.k_e(gear(i)) * p.coast_torque(v(i), gear(i)))
+                .collect(),
+            full_force: (0..n).map(|i| p.max_traction_force(v(i))).collect(),
+        }
+    }
+
+    fn is_for(&self, p: &TruckParams) -> bool {
+        self.key == Self::key_of(p)
+    }
+
+    /// Equivalent inertia [kg], coast force and full-load force [N] at speed `v`.
+    fn at(&self, v: f64) -> (f64, f64, f64) {
+        let x = (v.max(0.0) / PLAN_TABLE_DV).min((self.m_tot.len() - 1) as f64);
+        let i = (x as usize).min(self.m_tot.len() - 2);
+        let w = x - i as f64;
+        let lerp = |t: &[f64]| t[i] + w * (t[i + 1] - t[i]);
+        (
+            lerp(&self.m_tot),
+            lerp(&self.coast_force),
+            lerp(&self.full_force),
+        )
+    }
+}
+
 /// The truck's own model (3.11) integrated over distance for the look-ahead.
 struct Lookahead<'a> {
     params: &'a TruckParams,
+    table: &'a PlanTable,
     road: &'a Road,
     ds: f64,
     steps: usize,
@@ -337,11 +413,8 @@ impl Lookahead<'_> {
                     }
                 }
             };
-            let gear = p.shift.initial_gear(p, v);
-            let m = p.m_tot(gear);
+            let (m, coast_force, full_force) = self.table.at(v);
             let resistance = p.resistance(v, alpha);
-            let coast_force = p.k_e(gear) * p.coast_torque(v, gear);
-            let full_force = p.max_traction_force(v);
             let a_coast = (coast_force - resistance) / m;
             let a_full = (full_force - resistance) / m;
             let advance = |a: f64| (v * v + 2.0 * a * self.ds).max(0.25).sqrt();
@@ -435,6 +508,7 @@ mod tests {
         let sp = SetSpeeds::default();
         Lookahead {
             params,
+            table: Box::leak(Box::new(PlanTable::of(params))),
             road,
             ds: 20.0,
             steps: 150,

@@ -19,7 +19,7 @@ use crate::vehicle::{Command, Truck};
 pub use cc::CruiseControl;
 pub use eco_dp::{EcoConfig, EcoDpControl};
 pub use human::{HumanConfig, HumanDriver};
-pub use lacc::LookAheadCruiseControl;
+pub use lacc::{LaccConfig, LookAheadCruiseControl};
 pub use pi_cc::{PiConfig, PiCruiseControl};
 
 /// Which kind of controller drives a truck (ground truth for the classifier, scenario files).

@@ -16,7 +16,8 @@ use crate::control::{self, ControllerKind, SetSpeeds, TargetController};
 use crate::mpc::{MpcConfig, MpcFollower};
 use crate::predict;
 use crate::predict::following::{FollowingBound, FollowingSignal};
-use crate::predict::prior_fallback::{PriorFallback, UntrainedFallback};
+use crate::predict::prior_fallback::UntrainedFallback;
+use crate::predict::TruckPrior;
 use crate::road::Road;
 use crate::vehicle::{Command, Truck, TruckParams};
 
@@ -112,16 +113,18 @@ impl RetargetingMpc {
                 leader_length_m: len,
                 ..self.config.clone()
             };
-            let mut predictor =
-                predict::make(name, Arc::clone(&self.road)).expect("checked at construction");
-            if self.until_trained == UntrainedFallback::TruckPrior {
-                predictor = Box::new(PriorFallback::of_own_truck(
-                    predictor,
-                    Arc::clone(&self.road),
-                    &self.params,
-                    self.own_speeds,
-                ));
+            let road = Arc::clone(&self.road);
+            let mut predictor = match self.until_trained {
+                UntrainedFallback::TruckPrior => predict::make_with_prior(name, road, || {
+                    Box::new(TruckPrior::new(
+                        Arc::clone(&self.road),
+                        &self.params,
+                        self.own_speeds,
+                    ))
+                }),
+                UntrainedFallback::Constant => predict::make(name, road),
             }
+            .expect("checked at construction");
             if let Some(signal) = &self.following {
                 signal.set(None);
                 predictor = Box::new(FollowingBound::new(predictor, signal.clone()));

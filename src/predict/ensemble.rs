@@ -29,8 +29,17 @@ use super::{
 use crate::control::ControllerKind;
 
 /// Candidates of the mix, in this order: constant speed, the CC predictor, the LACC
-/// predictor, the learned map.
-pub const CANDIDATES: [&str; 4] = ["constant", "switched_arx", "switched_greybox", "learned"];
+/// predictor, the learned map, and (where the follower knows its own truck,
+/// [`EnsemblePredictor::with_prior`]) the truck prior.
+pub const CANDIDATES: [&str; 5] = [
+    "constant",
+    "switched_arx",
+    "switched_greybox",
+    "learned",
+    "truck_prior",
+];
+/// Index of the truck prior among the candidates.
+const PRIOR: usize = 4;
 const N: usize = CANDIDATES.len();
 /// Horizons the candidates are scored at [s].
 pub const SCORED_HORIZONS_S: [f64; 5] = [10.0, 30.0, 60.0, 100.0, 150.0];
@@ -114,7 +123,8 @@ impl Scores {
     /// `believed` is the candidate built for the controller the classifier believes drives the
     /// leader, where the evidence is decisive: its error counts [`BELIEF_ERROR_FACTOR`] times in the weights (never in the
     /// comparison with constant speed).
-    fn mix(&self, h: usize, believed: Option<usize>) -> ([f64; N], f64) {
+    /// Candidates not `present` (no truck prior given) never share the mix.
+    fn mix(&self, h: usize, believed: Option<usize>, present: [bool; N]) -> ([f64; N], f64) {
         let mut w = [0.0; N];
         if !self.has_evidence(h) {
             w[0] = 1.0;
@@ -123,7 +133,7 @@ impl Scores {
         let mse = self.mse(h);
         let mut total = 0.0;
         for c in 0..N {
-            if mse[c] <= mse[0] {
+            if present[c] && mse[c] <= mse[0] {
                 let prior = if Some(c) == believed {
                     BELIEF_ERROR_FACTOR
                 } else {
@@ -243,6 +253,8 @@ pub struct EnsemblePredictor {
     cc: Box<dyn Predictor>,
     lacc: SwitchedGreybox,
     learned: LearnedMap,
+    /// The truck prior (`truck_prior`), where the follower's own truck is known.
+    prior: Option<Box<dyn Predictor>>,
     last: Option<Observation>,
     scores: Scores,
     /// Candidates' predicted speeds, one queue per scored horizon.
@@ -267,6 +279,7 @@ impl EnsemblePredictor {
             cc: Box::new(SwitchedArx::new(road.clone())),
             lacc: SwitchedGreybox::new(road.clone()),
             learned: LearnedMap::new(road),
+            prior: None,
             last: None,
             scores: Scores::default(),
             scored: Default::default(),
@@ -285,6 +298,15 @@ impl EnsemblePredictor {
         }
     }
 
+    /// The ensemble with `prior` as one more candidate, scored like the others. Why: behind an
+    /// LACC (SUMO hilly20, seed 1) the mix had evidence at 330 s, long before the grey box was
+    /// trusted (740 s), and predicted the leader's coasting dips at constant speed; a prior
+    /// that knows look-ahead coasting ([`super::TruckPrior`]) predicts them from the start.
+    pub fn with_prior(mut self, prior: Box<dyn Predictor>) -> Self {
+        self.prior = Some(prior);
+        self
+    }
+
     /// The controller currently believed to drive the leader.
     pub fn controller(&self) -> ControllerKind {
         self.belief.unwrap_or(ControllerKind::Cc)
@@ -295,8 +317,14 @@ impl EnsemblePredictor {
             1 => Some(self.cc.as_ref()),
             2 => Some(&self.lacc),
             3 => Some(&self.learned),
+            PRIOR => self.prior.as_deref(),
             _ => None,
         }
+    }
+
+    /// Which candidates exist: all but the truck prior where none was given.
+    fn present(&self) -> [bool; N] {
+        std::array::from_fn(|c| c != PRIOR || self.prior.is_some())
     }
 
     /// Every candidate's speed at `len` points `dt` apart from now (constant: the last
@@ -309,7 +337,7 @@ impl EnsemblePredictor {
     ) -> [Option<Vec<f64>>; N] {
         let n = horizon.points();
         std::array::from_fn(|c| {
-            if !wanted[c] {
+            if !wanted[c] || !self.present()[c] {
                 return None;
             }
             let mut v = match self.candidate(c) {
@@ -371,14 +399,21 @@ impl EnsemblePredictor {
     /// evidence).
     pub fn weights(&self) -> [[f64; N]; H] {
         let trained = self.trained();
+        let present = self.present();
         std::array::from_fn(|h| {
-            untrained_to_constant(self.scores.mix(h, self.believed_candidate()).0, trained)
+            untrained_to_constant(
+                self.scores.mix(h, self.believed_candidate(), present).0,
+                trained,
+            )
         })
     }
 
-    /// Which candidates are trained (constant speed always is).
+    /// Which candidates are trained (constant speed always is, an absent one never).
     fn trained(&self) -> [bool; N] {
-        std::array::from_fn(|c| self.candidate(c).is_none_or(|p| p.is_trained()))
+        std::array::from_fn(|c| match self.candidate(c) {
+            Some(p) => p.is_trained(),
+            None => c == 0,
+        })
     }
 
     /// The candidate built for the controller the classifier believes in, where the evidence
@@ -417,6 +452,9 @@ impl Predictor for EnsemblePredictor {
         self.cc.observe(obs);
         self.lacc.observe(obs);
         self.learned.observe(obs);
+        if let Some(p) = self.prior.as_mut() {
+            p.observe(obs);
+        }
         self.score(obs);
         self.checks.observe(obs, self.cc.as_ref(), &self.lacc);
         self.belief = self.classify();
@@ -430,10 +468,15 @@ impl Predictor for EnsemblePredictor {
         let Some(obs) = self.last else {
             return Trajectory::default();
         };
+        // Before any evidence the prior answers, as `PriorFallback` has it for other predictors.
+        if let Some(prior) = self.prior.as_ref().filter(|_| !self.is_trained()) {
+            return prior.predict(horizon);
+        }
         let believed = self.believed_candidate();
         let trained = self.trained();
+        let present = self.present();
         let mixes: [([f64; N], f64); H] = std::array::from_fn(|h| {
-            let (w, mse) = self.scores.mix(h, believed);
+            let (w, mse) = self.scores.mix(h, believed, present);
             (untrained_to_constant(w, trained), mse)
         });
         let n = horizon.points();
@@ -478,6 +521,7 @@ impl Predictor for EnsemblePredictor {
             self.cc.sample_period_s(),
             self.lacc.sample_period_s(),
             self.learned.sample_period_s(),
+            self.prior.as_ref().and_then(|p| p.sample_period_s()),
         ]
         .into_iter()
         .flatten()
@@ -488,6 +532,9 @@ impl Predictor for EnsemblePredictor {
         self.cc.reset();
         self.lacc.reset();
         self.learned.reset();
+        if let Some(p) = self.prior.as_mut() {
+            p.reset();
+        }
         self.last = None;
         self.scores = Scores::default();
         self.scored.iter_mut().for_each(DuePoints::clear);

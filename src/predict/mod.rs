@@ -227,6 +227,42 @@ pub const PREDICTOR_NAMES: [&str; 8] = [
 /// trajectory and is built directly with [`PerfectInformation::new`]). A predictor with a sample
 /// period sees one observation per period however often it is fed.
 pub fn make(name: &str, road: Arc<Road>) -> Result<Box<dyn Predictor>, String> {
+    build(name, road, None)
+}
+
+/// [`make`] for a follower that knows its own truck: until the predictor is trained, the
+/// `prior` (a [`TruckPrior`] of the follower's truck) answers ([`PriorFallback`]); the ensembles
+/// (`auto`, `ensemble`) also keep it as one more candidate of their mix, and answer with it
+/// themselves before they have evidence.
+pub fn make_with_prior(
+    name: &str,
+    road: Arc<Road>,
+    prior: impl Fn() -> Box<dyn Predictor>,
+) -> Result<Box<dyn Predictor>, String> {
+    if matches!(name, "auto" | "ensemble") {
+        build(name, road, Some(prior()))
+    } else {
+        let inner = build(name, road, None)?;
+        if inner.is_trained() {
+            // Trained before it has seen anything (constant speed): the prior would never answer.
+            return Ok(inner);
+        }
+        Ok(Box::new(PriorFallback::new(
+            inner,
+            Box::new(SampledEvery::new(prior(), 1.0)),
+        )))
+    }
+}
+
+fn build(
+    name: &str,
+    road: Arc<Road>,
+    prior: Option<Box<dyn Predictor>>,
+) -> Result<Box<dyn Predictor>, String> {
+    let with_prior = |e: EnsemblePredictor| match prior {
+        Some(p) => e.with_prior(p),
+        None => e,
+    };
     let p: Box<dyn Predictor> = match name {
         "constant" => Box::new(ConstantSpeed::new()),
         "arx" => Box::new(ArxPredictor::new(road)),
@@ -235,8 +271,8 @@ pub fn make(name: &str, road: Arc<Road>) -> Result<Box<dyn Predictor>, String> {
         "switched_greybox" => Box::new(SwitchedGreybox::new(road)),
         // `auto` is the ensemble without its band behind leaders the classifier recognises (issue
         // 11: the classifier alone was up to 18 % worse than constant speed on held-out leaders).
-        "auto" => Box::new(EnsemblePredictor::auto(road)),
-        "ensemble" => Box::new(EnsemblePredictor::new(road)),
+        "auto" => Box::new(with_prior(EnsemblePredictor::auto(road))),
+        "ensemble" => Box::new(with_prior(EnsemblePredictor::new(road))),
         "classifier" => Box::new(AutoPredictor::new(road)),
         _ => {
             return Err(format!(

@@ -2,10 +2,7 @@
 //! of the constant speed the predictor would fall back to. The wrapped predictor observes and
 //! trains as before, and `is_trained` stays its own (the time a model is trusted is reported).
 
-use super::TruckPrior;
-use super::{Estimates, Horizon, Observation, Predictor, RoadMap, SampledEvery, Trajectory};
-use crate::control::SetSpeeds;
-use crate::vehicle::TruckParams;
+use super::{Estimates, Horizon, Observation, Predictor, Trajectory};
 
 /// What a follower's predictor answers before it is trained.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -30,18 +27,6 @@ pub struct PriorFallback {
 impl PriorFallback {
     pub fn new(inner: Box<dyn Predictor>, prior: Box<dyn Predictor>) -> Self {
         PriorFallback { inner, prior }
-    }
-
-    /// `inner` with the prior of a truck made like `own` with the set speeds `own_speeds`, fed
-    /// at its 1 s sample period.
-    pub fn of_own_truck(
-        inner: Box<dyn Predictor>,
-        road: RoadMap,
-        own: &TruckParams,
-        own_speeds: SetSpeeds,
-    ) -> Self {
-        let prior = Box::new(TruckPrior::new(road, own, own_speeds));
-        Self::new(inner, Box::new(SampledEvery::new(prior, 1.0)))
     }
 }
 

@@ -12,18 +12,27 @@
 //! learning predictors need 300-700 s of a leader before they are trusted (SUMO hilly20, issue
 //! 12), a third to two thirds of that trip.
 //!
+//! A truck ahead may also run a look-ahead cruise control, which coasts into a dip before a
+//! descent that a CC truck only rolls down: the prior holds a second model, a truck of the same
+//! make under our [`LookAheadCruiseControl`] with the same estimated speeds. Why: behind an LACC
+//! (SUMO hilly20, seed 1) the first follower braked 1.83x its leader's energy before its
+//! predictor was trained (743 s) and 0.79x after; with the CC model alone it brakes at the
+//! leader's coasting dips it did not expect.
+//!
 //! The prior is a guess about a truck nobody described, so it scores its own predictions like
-//! the grey box does ([`SelfCheck`]): every 10 s it stores its 150 s prediction and later
-//! compares it with what was measured, next to constant speed; while it is the worse of the two
-//! it predicts constant speed (`is_trained` false).
+//! the grey box does ([`SelfCheck`]): every 10 s it stores each model's 150 s prediction and
+//! later compares them with what was measured, next to constant speed. The CC model answers
+//! until the look-ahead model's errors are clearly smaller (by the self-check's hysteresis);
+//! while the answering model is the worse of it and constant speed, the other trusted model
+//! answers, and with neither trusted it predicts constant speed (`is_trained` false).
 
 use std::collections::VecDeque;
 
-use super::switched_greybox::self_check::SelfCheck;
-use super::{ConstantSpeed, Horizon, Observation, Predictor, RoadMap, Trajectory};
-use crate::control::SetSpeeds;
+use super::switched_greybox::self_check::{SelfCheck, Validation};
+use super::{interp, ConstantSpeed, Horizon, Observation, Predictor, RoadMap, Trajectory};
+use crate::control::{LaccConfig, LookAheadCruiseControl, SetSpeeds, TargetController};
 use crate::sysid::stats::{self, Histogram, LsLine};
-use crate::vehicle::TruckParams;
+use crate::vehicle::{Truck, TruckParams};
 
 /// Speed grid of the force tables [m/s] (the tables cover 0 to the EU truck limiter and a margin).
 const TABLE_DV: f64 = 0.25;
@@ -51,6 +60,30 @@ const MODE_STD: f64 = 0.15;
 const CURRENT_SPEED_SAMPLES: usize = 5;
 /// Step of the predictions stored for the self-check [s]: its points are 10 s apart.
 const CHECK_DT_S: f64 = 10.0;
+/// Longest integration step of the look-ahead model's truck [s] (its cruise control's PI loops
+/// and RK4 are stable and within a few cm/s of the 0.1 s leader simulation at it).
+const LOOKAHEAD_SIM_DT_S: f64 = 0.5;
+/// The look-ahead model is simulated (a few ms: its controller re-plans every simulated second)
+/// only every [`LOOKAHEAD_REFRESH_S`], or sooner when the measured speed has left the cached run
+/// by [`LOOKAHEAD_DRIFT_MPS`] (about twice the radar noise left on the smoothed speed) or the
+/// speed estimates moved; predictions in between start from the cached run where the leader is.
+const LOOKAHEAD_REFRESH_S: f64 = 10.0;
+const LOOKAHEAD_DRIFT_MPS: f64 = 0.25;
+/// Re-plan period of the look-ahead model's controller [s]: twice the controller's own, half
+/// its look-ahead runs (hilly20 seeds 1-3: saving 3.54 % against 3.61 % at 1 s, seed noise).
+const LOOKAHEAD_REPLAN_S: f64 = 2.0;
+/// A change of the speed estimates that calls for a new run [m/s]: the cruise-speed mode moves
+/// by hundredths with every level sample, well below the radar noise.
+const LOOKAHEAD_SPEEDS_TOLERANCE_MPS: f64 = 0.05;
+/// The cached run covers the MPC's and the self-check's 150 s horizon after the longest wait
+/// for a refresh.
+const LOOKAHEAD_RUN_S: f64 = 150.0 + LOOKAHEAD_REFRESH_S + 2.0;
+/// The measured speed's offset from the cached run fades out of the prediction with this time
+/// constant [s], the prior's return time to the cruise speed.
+const LOOKAHEAD_OFFSET_FADE_S: f64 = RECOVERY_TIME_S;
+/// The look-ahead model takes over from the CC model when its squared errors are below this
+/// fraction of the CC model's, and hands back above its inverse: the self-check's 10 % margin.
+const SWITCH_RATIO: f64 = 0.9;
 
 /// Wheel forces of the truck in the gear it would use, tabulated over speed.
 #[derive(Debug, Clone)]
@@ -149,12 +182,34 @@ impl SpeedEstimates {
     }
 }
 
+/// The two trucks the prior can assume ahead.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Driver {
+    CruiseControl,
+    LookAhead,
+}
+
 pub struct TruckPrior {
     road: RoadMap,
     forces: Forces,
     recent: VecDeque<Observation>,
     speeds: SpeedEstimates,
-    self_check: SelfCheck,
+    /// Self-checks of the CC and the look-ahead model, scored on the same points.
+    cc_check: SelfCheck,
+    lookahead_check: SelfCheck,
+    /// Whether the look-ahead model's errors have beaten the CC model's (with hysteresis).
+    prefers_lookahead: bool,
+    /// The look-ahead model's last simulated run.
+    lookahead: Option<LookaheadRun>,
+    /// The look-ahead model's controller, built once for the truck (copied for each run).
+    lookahead_controller: LookAheadCruiseControl,
+}
+
+/// A simulated run of the look-ahead model and the speeds it was simulated with.
+#[derive(Debug, Clone)]
+struct LookaheadRun {
+    run: Trajectory,
+    speeds: SetSpeeds,
 }
 
 impl TruckPrior {
@@ -166,7 +221,18 @@ impl TruckPrior {
             forces: Forces::of(own),
             recent: VecDeque::with_capacity(CURRENT_SPEED_SAMPLES + 1),
             speeds: SpeedEstimates::new(own_speeds),
-            self_check: SelfCheck::default(),
+            cc_check: SelfCheck::default(),
+            lookahead_check: SelfCheck::default(),
+            prefers_lookahead: false,
+            lookahead: None,
+            lookahead_controller: LookAheadCruiseControl::with_config(
+                own_speeds,
+                LaccConfig {
+                    replan_s: LOOKAHEAD_REPLAN_S,
+                    ..LaccConfig::default()
+                },
+            )
+            .for_truck(own),
         }
     }
 
@@ -180,8 +246,8 @@ impl TruckPrior {
         })
     }
 
-    /// The model's prediction, whatever the self-check says.
-    fn model_prediction(&self, now: &Observation, horizon: &Horizon) -> Trajectory {
+    /// The CC + DHSC model's prediction, whatever the self-check says.
+    fn cc_prediction(&self, now: &Observation, horizon: &Horizon) -> Trajectory {
         let (v_cc, v_cap) = self.speeds.set_speeds();
         let n = horizon.points();
         let dt = horizon.dt;
@@ -197,6 +263,145 @@ impl TruckPrior {
             v.push(vk);
         }
         Trajectory::from_speeds(now.t, now.s, dt, v)
+    }
+
+    /// The look-ahead model's run over `length_s` from `now` at 1 s: the truck of the
+    /// follower's make under our LACC with the estimated speeds, simulated from the speed now
+    /// (its mode decided afresh, as the controller's first re-plan does).
+    fn simulate_lookahead(&self, now: &Observation, length_s: f64) -> LookaheadRun {
+        let (v_cc, v_cap) = self.speeds.set_speeds();
+        let speeds = SetSpeeds {
+            v_cc,
+            v_dhsc: v_cap,
+        };
+        let mut controller = self.lookahead_controller.clone();
+        controller.speeds = speeds;
+        let mut truck = Truck::new(self.forces.params.clone(), now.s, now.v);
+        let substeps = (1.0 / LOOKAHEAD_SIM_DT_S).ceil();
+        let dt = 1.0 / substeps;
+        let n = length_s.ceil() as usize + 1;
+        let mut run = Trajectory {
+            t: Vec::with_capacity(n),
+            s: Vec::with_capacity(n),
+            v: Vec::with_capacity(n),
+            std: None,
+        };
+        let mut t = now.t;
+        for k in 0..n {
+            run.t.push(now.t + k as f64);
+            run.s.push(truck.s);
+            run.v.push(truck.v.min(SPEED_LIMITER_MPS));
+            for _ in 0..substeps as usize {
+                let cmd = controller.command(&truck, &self.road, t, dt);
+                truck.step(&self.road, &cmd, dt);
+                t += dt;
+            }
+        }
+        LookaheadRun { run, speeds }
+    }
+
+    /// The cached run's time where the leader is now, and the measured speed's offset from it;
+    /// none where `now` is off its road span.
+    fn on_cached_run(&self, now: &Observation) -> Option<(&LookaheadRun, f64, f64)> {
+        let cached = self.lookahead.as_ref()?;
+        let r = &cached.run;
+        let (first, last) = (*r.s.first()?, *r.s.last()?);
+        if now.s < first || now.s > last {
+            return None;
+        }
+        let t_at = interp(&r.s, &r.t, now.s);
+        Some((cached, t_at, now.v - r.speed_at(t_at)))
+    }
+
+    /// Whether the cached run must be simulated again at `now`: none yet, too old, left by the
+    /// measured speed, or made with other speed estimates.
+    fn lookahead_stale(&self, now: &Observation) -> bool {
+        let Some((cached, t_at, offset)) = self.on_cached_run(now) else {
+            return true;
+        };
+        let (v_cc, v_cap) = self.speeds.set_speeds();
+        t_at - cached.run.t[0] >= LOOKAHEAD_REFRESH_S
+            || offset.abs() > LOOKAHEAD_DRIFT_MPS
+            || (cached.speeds.v_cc - v_cc).abs() > LOOKAHEAD_SPEEDS_TOLERANCE_MPS
+            || (cached.speeds.v_dhsc - v_cap).abs() > LOOKAHEAD_SPEEDS_TOLERANCE_MPS
+    }
+
+    /// The look-ahead model's prediction: the cached run from where the leader is on it, with
+    /// the measured speed's offset fading out; a fresh simulation where the run does not cover
+    /// the horizon.
+    fn lookahead_prediction(&self, now: &Observation, horizon: &Horizon) -> Trajectory {
+        let n = horizon.points();
+        let length = (n.max(1) - 1) as f64 * horizon.dt;
+        let fresh;
+        let (run, t_at, offset) = match self.on_cached_run(now) {
+            Some((cached, t_at, offset))
+                if t_at + length <= *cached.run.t.last().expect("non-empty run") =>
+            {
+                (&cached.run, t_at, offset)
+            }
+            _ => {
+                fresh = self.simulate_lookahead(now, length);
+                (&fresh.run, now.t, 0.0)
+            }
+        };
+        let v = (0..n)
+            .map(|k| {
+                let tau = k as f64 * horizon.dt;
+                let fade = (-tau / LOOKAHEAD_OFFSET_FADE_S).exp();
+                (run.speed_at(t_at + tau) + offset * fade).max(0.0)
+            })
+            .collect();
+        Trajectory::from_speeds(now.t, now.s, horizon.dt, v)
+    }
+
+    fn prediction_of(&self, driver: Driver, now: &Observation, horizon: &Horizon) -> Trajectory {
+        match driver {
+            Driver::CruiseControl => self.cc_prediction(now, horizon),
+            Driver::LookAhead => self.lookahead_prediction(now, horizon),
+        }
+    }
+
+    /// The model that answers: the preferred one if its self-check trusts it, else the other if
+    /// its self-check does, else none (constant speed).
+    fn answering(&self) -> Option<Driver> {
+        let (first, second) = if self.prefers_lookahead {
+            (Driver::LookAhead, Driver::CruiseControl)
+        } else {
+            (Driver::CruiseControl, Driver::LookAhead)
+        };
+        [first, second]
+            .into_iter()
+            .find(|&d| self.validation_of(d).trusts_model())
+    }
+
+    fn validation_of(&self, driver: Driver) -> Validation {
+        match driver {
+            Driver::CruiseControl => self.cc_check.validation(),
+            Driver::LookAhead => self.lookahead_check.validation(),
+        }
+    }
+
+    /// The look-ahead model is preferred once its errors are clearly below the CC model's, and
+    /// until they are clearly above (both are scored on the same points, so the sums compare).
+    fn update_preference(&mut self) {
+        let (cc, la) = (self.cc_check.validation(), self.lookahead_check.validation());
+        if cc.weight <= 0.0 {
+            return;
+        }
+        self.prefers_lookahead = if self.prefers_lookahead {
+            la.sse_model * SWITCH_RATIO <= cc.sse_model
+        } else {
+            la.sse_model < cc.sse_model * SWITCH_RATIO
+        };
+    }
+
+    /// Which model answers now (for traces and tests): "cc", "lookahead" or "constant".
+    pub fn answering_model(&self) -> &'static str {
+        match self.answering() {
+            Some(Driver::CruiseControl) => "cc",
+            Some(Driver::LookAhead) => "lookahead",
+            None => "constant",
+        }
     }
 }
 
@@ -224,14 +429,21 @@ impl Predictor for TruckPrior {
             let mean = self.recent.iter().map(|o| o.v).sum::<f64>() / self.recent.len() as f64;
             self.speeds.max_smoothed = self.speeds.max_smoothed.max(mean);
         }
-        self.self_check.score(obs);
-        if self.self_check.due(now.t) {
+        if self.lookahead_stale(&now) {
+            self.lookahead = Some(self.simulate_lookahead(&now, LOOKAHEAD_RUN_S));
+        }
+        self.cc_check.score(obs);
+        self.lookahead_check.score(obs);
+        self.update_preference();
+        if self.cc_check.due(now.t) {
             let h = Horizon {
                 length_s: SelfCheck::HORIZON_S,
                 dt: CHECK_DT_S,
             };
-            let p = self.model_prediction(&now, &h);
-            self.self_check.store(now.t, Some(p));
+            let cc = self.cc_prediction(&now, &h);
+            self.cc_check.store(now.t, Some(cc));
+            let lookahead = self.lookahead_prediction(&now, &h);
+            self.lookahead_check.store(now.t, Some(lookahead));
         }
     }
 
@@ -239,16 +451,18 @@ impl Predictor for TruckPrior {
         let Some(now) = self.current() else {
             return Trajectory::default();
         };
-        if self.is_trained() {
-            self.model_prediction(&now, horizon)
-        } else {
-            ConstantSpeed::from_observation(self.recent.back().expect("current exists"), horizon)
+        match self.answering() {
+            Some(driver) => self.prediction_of(driver, &now, horizon),
+            None => {
+                ConstantSpeed::from_observation(self.recent.back().expect("current exists"), horizon)
+            }
         }
     }
 
-    /// Trusted from the first sample until its own checked errors exceed constant speed's.
+    /// Trusted from the first sample until the checked errors of both models exceed constant
+    /// speed's.
     fn is_trained(&self) -> bool {
-        self.self_check.validation().trusts_model()
+        self.answering().is_some()
     }
 
     /// Counted in samples of about 1 s (the level-road histogram, the 5-sample speed line).
@@ -259,6 +473,9 @@ impl Predictor for TruckPrior {
     fn reset(&mut self) {
         self.recent.clear();
         self.speeds = SpeedEstimates::new(self.speeds.own);
-        self.self_check = SelfCheck::default();
+        self.cc_check = SelfCheck::default();
+        self.lookahead_check = SelfCheck::default();
+        self.prefers_lookahead = false;
+        self.lookahead = None;
     }
 }
