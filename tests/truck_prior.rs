@@ -24,9 +24,19 @@ fn hilly_road() -> Arc<Road> {
     )
 }
 
-/// The leader's true (t, s, v) every second and the radar's view of it (0.125 m/s noise).
+/// A CC leader's true (t, s, v) every second and the radar's view of it (0.125 m/s noise).
 fn drive(road: &Road, params: TruckParams, speeds: SetSpeeds) -> (Trajectory, Vec<Observation>) {
-    let mut ctrl = control::make(ControllerKind::Cc, speeds);
+    drive_with(ControllerKind::Cc, road, params, speeds)
+}
+
+/// [`drive`] under the controller `kind`.
+fn drive_with(
+    kind: ControllerKind,
+    road: &Road,
+    params: TruckParams,
+    speeds: SetSpeeds,
+) -> (Trajectory, Vec<Observation>) {
+    let mut ctrl = control::make(kind, speeds);
     let mut truck = Truck::new(params, road.start(), speeds.v_cc);
     let mut sensors = Sensors::new(SensorConfig::default(), 7);
     let dt = 0.1;
@@ -157,6 +167,67 @@ fn a_leader_that_breaks_the_prior_is_predicted_at_constant_speed() {
             ConstantSpeed::from_observation(last, &h).v
         );
     }
+}
+
+/// Level road and six valleys (600 m at -4 %, 600 m at +4 %) 2.5 km apart: an LACC coasts into
+/// a dip before each, a CC rolls down them from its cruise speed.
+fn valley_road() -> Arc<Road> {
+    Arc::new(
+        RoadBuilder::new("valleys", 10.0)
+            .flat(2000.0)
+            .hills(6, 600.0, -0.04, 2500.0)
+            .build(),
+    )
+}
+
+/// The prior fed the leader until 40 s (at the cruise speed) before the fourth valley, after
+/// three seen: the model it answers with, its and constant speed's 150 s RMSE, its prediction.
+fn before_fourth_valley(kind: ControllerKind) -> (&'static str, f64, f64, Trajectory, Trajectory) {
+    let road = valley_road();
+    let speeds = SetSpeeds::default();
+    let (truth, seen) = drive_with(kind, &road, presets::vecto40t(), speeds);
+    let mut prior = TruckPrior::new(road.clone(), &presets::vecto40t(), speeds);
+    let valley = 2000.0 + 3.0 * (1200.0 + 2500.0);
+    let t0 = truth.t[truth
+        .s
+        .partition_point(|&s| s < valley - 40.0 * speeds.v_cc)];
+    let (e_prior, e_const, p) = errors_from(&mut prior, &seen, &truth, t0);
+    (prior.answering_model(), e_prior, e_const, p, truth)
+}
+
+#[test]
+fn a_look_ahead_leader_is_recognised_and_its_coasting_dip_predicted() {
+    let (model, e_prior, e_const, p, truth) = before_fourth_valley(ControllerKind::Lacc);
+    eprintln!("LACC leader: {model}, prior {e_prior:.3}, constant {e_const:.3} m/s");
+    assert_eq!(model, "lookahead");
+    // The prior is the leader's own controller on a truck of its make: what it misses is the
+    // radar noise in its start speed and the cruise-speed estimate (a few cm/s), so its error
+    // is a small part of constant speed's, which misses the dip and the descent's gain.
+    assert!(e_prior < 0.3 * e_const, "{e_prior} vs {e_const}");
+    // The dip before the descent is in the prediction (the LACC coasts down to about 4 km/h
+    // below v_CC on these valleys; a CC model would hold v_CC until the descent).
+    let dip = |v: &[f64]| v.iter().cloned().fold(f64::MAX, f64::min);
+    let true_dip = dip(&(0..p.len())
+        .map(|k| truth.speed_at(p.t[k]))
+        .collect::<Vec<_>>());
+    let v_cc = SetSpeeds::default().v_cc;
+    assert!(
+        true_dip < v_cc - 0.5,
+        "the leader did not coast: {true_dip}"
+    );
+    assert!(
+        (dip(&p.v) - true_dip).abs() < 0.3,
+        "{} vs {true_dip}",
+        dip(&p.v)
+    );
+}
+
+#[test]
+fn a_cc_leader_keeps_the_cc_model() {
+    let (model, e_prior, e_const, _, _) = before_fourth_valley(ControllerKind::Cc);
+    eprintln!("CC leader: {model}, prior {e_prior:.3}, constant {e_const:.3} m/s");
+    assert_eq!(model, "cc");
+    assert!(e_prior < e_const, "{e_prior} vs {e_const}");
 }
 
 /// A predictor that is trained when told and predicts a fixed speed.

@@ -153,11 +153,7 @@ impl LookAheadCruiseControl {
     fn replan(&mut self, truck: &Truck, road: &Road) {
         let sp = self.speeds;
         let cfg = self.config;
-        if !self
-            .table
-            .as_ref()
-            .is_some_and(|t| t.is_for(&truck.params))
-        {
+        if !self.table.as_ref().is_some_and(|t| t.is_for(&truck.params)) {
             self.table = Some(PlanTable::of(&truck.params));
         }
         let model = Lookahead {

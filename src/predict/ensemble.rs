@@ -548,17 +548,20 @@ impl Predictor for EnsemblePredictor {
 mod tests {
     use super::*;
 
+    /// Every candidate present (a truck prior given).
+    const ALL: [bool; N] = [true; N];
+
     #[test]
     fn the_mix_is_constant_speed_without_evidence_and_never_takes_a_worse_candidate() {
         let mut s = Scores::default();
         // Not enough evidence: constant speed only, and no std.
-        let (w, mse) = s.mix(0, None);
-        assert_eq!(w, [1.0, 0.0, 0.0, 0.0]);
+        let (w, mse) = s.mix(0, None, ALL);
+        assert_eq!(w, [1.0, 0.0, 0.0, 0.0, 0.0]);
         assert!(mse.is_nan());
         // Candidates 1 and 3 better than constant, 2 slightly worse (it would keep a share).
         s.weight[0][0] = MIN_EVIDENCE;
-        s.sse[0][0] = [4.0, 3.0, 4.05, 3.0].map(|x| x * MIN_EVIDENCE);
-        let (w, mse) = s.mix(0, None);
+        s.sse[0][0] = [4.0, 3.0, 4.05, 3.0, 5.0].map(|x| x * MIN_EVIDENCE);
+        let (w, mse) = s.mix(0, None, ALL);
         assert_eq!(w[2], 0.0, "{w:?}");
         assert!(w[0] > 0.0 && w[0] < w[1], "{w:?}");
         assert!((w[1] - w[3]).abs() < 1e-12, "{w:?}");
@@ -578,24 +581,39 @@ mod tests {
         for k in 0..60 {
             s.forget_until(10.0 * k as f64);
             let grey = if k < 30 { 1.5 } else { 0.0 };
-            s.add(0, &[2.0, 2.0, grey, 0.7], 0.0);
+            s.add(0, &[2.0, 2.0, grey, 0.7, 2.0], 0.0);
         }
         // The long memory still ranks the learned map first (0.49 against about 0.38 * 2.25 =
         // 0.85 m^2/s^2); in the short one the grey box's past weighs e^-2 (0.30 m^2/s^2).
         let long_only = |c: usize| s.sse[0][0][c] / s.weight[0][0];
         assert!(long_only(2) > long_only(3), "{}", long_only(2));
-        let (w, _) = s.mix(0, None);
+        let (w, _) = s.mix(0, None, ALL);
         assert!(w[2] > 0.8 && w[2] > w[3], "{w:?}");
         // Without the short memory's evidence, the long memory decides.
         s.weight[1][0] = 0.0;
-        let (w, _) = s.mix(0, None);
+        let (w, _) = s.mix(0, None, ALL);
         assert!(w[3] > w[2], "{w:?}");
     }
 
     #[test]
+    fn an_absent_truck_prior_never_shares_the_mix() {
+        let mut s = Scores::default();
+        s.weight[0][0] = MIN_EVIDENCE;
+        // Scored like constant speed (no prediction: the measured speed), but better than it
+        // would be a prior that is not there.
+        s.sse[0][0] = [4.0, 3.0, 3.0, 3.0, 1.0].map(|x| x * MIN_EVIDENCE);
+        let mut present = ALL;
+        assert!(s.mix(0, None, present).0[PRIOR] > 0.5);
+        present[PRIOR] = false;
+        let (w, _) = s.mix(0, None, present);
+        assert_eq!(w[PRIOR], 0.0, "{w:?}");
+        assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-12, "{w:?}");
+    }
+
+    #[test]
     fn weights_and_std_are_interpolated_between_scored_horizons() {
-        let mut mixes = [([1.0, 0.0, 0.0, 0.0], 4.0); H];
-        mixes[1] = ([0.0, 1.0, 0.0, 0.0], 16.0);
+        let mut mixes = [([1.0, 0.0, 0.0, 0.0, 0.0], 4.0); H];
+        mixes[1] = ([0.0, 1.0, 0.0, 0.0, 0.0], 16.0);
         // Halfway between 10 s and 30 s: half of each, std halfway between 2 and 4 m/s.
         let (w, sd) = EnsemblePredictor::mix_at(&mixes, 20.0);
         assert!(
@@ -632,8 +650,8 @@ mod tests {
             }
             r
         };
-        let runs = [None, Some(run(0.0)), Some(run(2.0)), None];
-        let weights = vec![[0.0, 0.5, 0.5, 0.0]; 1001];
+        let runs = [None, Some(run(0.0)), Some(run(2.0)), None, None];
+        let weights = vec![[0.0, 0.5, 0.5, 0.0, 0.0]; 1001];
         let mixed = mix_by_position(&runs, &weights, 0.0, 0.0, 1.0);
         // Tolerance: interpolating the runs linearly between their 1 s points (about 20 m
         // apart; f'' 20^2 / 8 is 0.01 m/s).
@@ -651,30 +669,30 @@ mod tests {
         let mut s = Scores::default();
         s.weight[0][0] = MIN_EVIDENCE;
         // The grey box (2) scored 1.3 times the learned map's (3) squared error.
-        s.sse[0][0] = [4.0, 4.0, 1.3, 1.0].map(|x| x * MIN_EVIDENCE);
-        let (w, _) = s.mix(0, None);
+        s.sse[0][0] = [4.0, 4.0, 1.3, 1.0, 5.0].map(|x| x * MIN_EVIDENCE);
+        let (w, _) = s.mix(0, None, ALL);
         assert!(w[3] > w[2], "{w:?}");
-        let (w, _) = s.mix(0, Some(2));
+        let (w, _) = s.mix(0, Some(2), ALL);
         assert!(w[2] > w[3], "{w:?}");
         // Twice as bad in squared error: the learned map leads again.
         s.sse[0][0][2] = 2.2 * MIN_EVIDENCE;
-        let (w, _) = s.mix(0, Some(2));
+        let (w, _) = s.mix(0, Some(2), ALL);
         assert!(w[3] > w[2], "{w:?}");
         // Worse than constant speed, a believed candidate stays out.
         s.sse[0][0][2] = 4.1 * MIN_EVIDENCE;
-        assert_eq!(s.mix(0, Some(2)).0[2], 0.0);
+        assert_eq!(s.mix(0, Some(2), ALL).0[2], 0.0);
     }
 
     #[test]
     fn constant_speed_fades_out_of_long_free_runs_when_a_model_has_a_share() {
-        let mut mixes = [([0.5, 0.3, 0.0, 0.2], 4.0); H];
+        let mut mixes = [([0.5, 0.3, 0.0, 0.2, 0.0], 4.0); H];
         mixes[H - 1].1 = 9.0;
         let longest = SCORED_HORIZONS_S[H - 1];
         // At the longest scored horizon the scored mix holds.
         assert_eq!(EnsemblePredictor::mix_at(&mixes, longest).0, mixes[H - 1].0);
         // Halfway through the fade half of constant's share has moved, 3:2 to the models.
         let (w, sd) = EnsemblePredictor::mix_at(&mixes, longest + 0.5 * CONSTANT_FADE_S);
-        let expect = [0.25, 0.3 + 0.15, 0.0, 0.2 + 0.1];
+        let expect = [0.25, 0.3 + 0.15, 0.0, 0.2 + 0.1, 0.0];
         assert!(
             w.iter().zip(expect).all(|(a, b)| (a - b).abs() < 1e-12),
             "{w:?}"
@@ -692,7 +710,7 @@ mod tests {
     fn an_untrained_candidate_does_not_keep_constant_speeds_share_of_a_long_free_run() {
         // The CC predictor (1) untrained predicts constant speed and scored like it: its share
         // is constant speed's, so past the fade only the learned map (3) is left.
-        let w = untrained_to_constant([0.3, 0.3, 0.0, 0.4], [true, false, true, true]);
+        let w = untrained_to_constant([0.3, 0.3, 0.0, 0.4, 0.0], [true, false, true, true, false]);
         assert!(
             (w[0] - 0.6).abs() < 1e-12 && w[1] == 0.0 && w[3] == 0.4,
             "{w:?}"
@@ -704,7 +722,10 @@ mod tests {
             "{faded:?}"
         );
         // Without any trained model, constant speed keeps the whole mix.
-        let w = untrained_to_constant([0.5, 0.5, 0.0, 0.0], [true, false, false, false]);
-        assert_eq!(fade_out_constant(w, far), [1.0, 0.0, 0.0, 0.0]);
+        let w = untrained_to_constant(
+            [0.5, 0.5, 0.0, 0.0, 0.0],
+            [true, false, false, false, false],
+        );
+        assert_eq!(fade_out_constant(w, far), [1.0, 0.0, 0.0, 0.0, 0.0]);
     }
 }

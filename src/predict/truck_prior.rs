@@ -28,7 +28,7 @@
 
 use std::collections::VecDeque;
 
-use super::switched_greybox::self_check::{SelfCheck, Validation};
+use super::switched_greybox::self_check::{DuePoints, SelfCheck, Validation};
 use super::{interp, ConstantSpeed, Horizon, Observation, Predictor, RoadMap, Trajectory};
 use crate::control::{LaccConfig, LookAheadCruiseControl, SetSpeeds, TargetController};
 use crate::sysid::stats::{self, Histogram, LsLine};
@@ -81,8 +81,15 @@ const LOOKAHEAD_RUN_S: f64 = 150.0 + LOOKAHEAD_REFRESH_S + 2.0;
 /// The measured speed's offset from the cached run fades out of the prediction with this time
 /// constant [s], the prior's return time to the cruise speed.
 const LOOKAHEAD_OFFSET_FADE_S: f64 = RECOVERY_TIME_S;
-/// The look-ahead model takes over from the CC model when its squared errors are below this
-/// fraction of the CC model's, and hands back above its inverse: the self-check's 10 % margin.
+/// The two models' predictions disagree at a point when they are this far apart [m/s]: over
+/// twice the radar noise, so that the errors there are the models' and not the radar's.
+const DISAGREEMENT_MPS: f64 = 0.3;
+/// Disagreeing points scored before the preference may move (two checks' worth of a dip).
+const DUEL_MIN_POINTS: f64 = 10.0;
+/// Forgetting time constant of the duel's scores [s], the self-check's.
+const DUEL_TAU_S: f64 = 300.0;
+/// The look-ahead model takes over from the CC model when its squared errors where they
+/// disagree are below this fraction of the CC model's, and hands back above its inverse.
 const SWITCH_RATIO: f64 = 0.9;
 
 /// Wheel forces of the truck in the gear it would use, tabulated over speed.
@@ -182,6 +189,64 @@ impl SpeedEstimates {
     }
 }
 
+/// The CC and the look-ahead model scored against each other on the points where their stored
+/// predictions disagree ([`DISAGREEMENT_MPS`]). Why only there: on level road both hold the
+/// cruise speed, and the look-ahead model's truck (a simulated PI cruise control) tracks a CC
+/// leader's transients a little better than the CC model's gentle return, which on errors
+/// everywhere made it the choice behind CC leaders before any descent was seen.
+#[derive(Debug, Clone, Default)]
+struct ModelDuel {
+    /// Per stored check, its points waiting: (CC model, look-ahead model) speeds.
+    checks: VecDeque<DuePoints<(f64, f64)>>,
+    /// Forgotten squared errors (CC, look-ahead) and count of the disagreeing points.
+    sse: [f64; 2],
+    weight: f64,
+    last_t: f64,
+    prefers_lookahead: bool,
+}
+
+impl ModelDuel {
+    /// Stores two predictions made at the same time on the same points.
+    fn store(&mut self, cc: &Trajectory, lookahead: &Trajectory) {
+        let mut points = DuePoints::default();
+        for k in 1..cc.len().min(lookahead.len()) {
+            points.push(cc.t[k], (cc.v[k], lookahead.v[k]));
+        }
+        // Every check whose points can still mature, plus slack.
+        if self.checks.len() > (SelfCheck::HORIZON_S / CHECK_DT_S) as usize + 2 {
+            self.checks.pop_front();
+        }
+        self.checks.push_back(points);
+    }
+
+    /// Scores the matured points where the models disagree and updates the preference.
+    fn score(&mut self, obs: &Observation) {
+        let f = (-(obs.t - self.last_t).max(0.0) / DUEL_TAU_S).exp();
+        self.sse = self.sse.map(|e| e * f);
+        self.weight *= f;
+        self.last_t = obs.t;
+        let (sse, weight) = (&mut self.sse, &mut self.weight);
+        for c in self.checks.iter_mut() {
+            c.mature(obs.t, |(cc, la)| {
+                if (cc - la).abs() > DISAGREEMENT_MPS {
+                    sse[0] += (cc - obs.v).powi(2);
+                    sse[1] += (la - obs.v).powi(2);
+                    *weight += 1.0;
+                }
+            });
+        }
+        self.checks.retain(|c| !c.is_empty());
+        if self.weight >= DUEL_MIN_POINTS {
+            let [cc, la] = self.sse;
+            self.prefers_lookahead = if self.prefers_lookahead {
+                la * SWITCH_RATIO <= cc
+            } else {
+                la < cc * SWITCH_RATIO
+            };
+        }
+    }
+}
+
 /// The two trucks the prior can assume ahead.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Driver {
@@ -197,8 +262,8 @@ pub struct TruckPrior {
     /// Self-checks of the CC and the look-ahead model, scored on the same points.
     cc_check: SelfCheck,
     lookahead_check: SelfCheck,
-    /// Whether the look-ahead model's errors have beaten the CC model's (with hysteresis).
-    prefers_lookahead: bool,
+    /// Which model was right where the two disagreed.
+    duel: ModelDuel,
     /// The look-ahead model's last simulated run.
     lookahead: Option<LookaheadRun>,
     /// The look-ahead model's controller, built once for the truck (copied for each run).
@@ -223,7 +288,7 @@ impl TruckPrior {
             speeds: SpeedEstimates::new(own_speeds),
             cc_check: SelfCheck::default(),
             lookahead_check: SelfCheck::default(),
-            prefers_lookahead: false,
+            duel: ModelDuel::default(),
             lookahead: None,
             lookahead_controller: LookAheadCruiseControl::with_config(
                 own_speeds,
@@ -364,7 +429,7 @@ impl TruckPrior {
     /// The model that answers: the preferred one if its self-check trusts it, else the other if
     /// its self-check does, else none (constant speed).
     fn answering(&self) -> Option<Driver> {
-        let (first, second) = if self.prefers_lookahead {
+        let (first, second) = if self.duel.prefers_lookahead {
             (Driver::LookAhead, Driver::CruiseControl)
         } else {
             (Driver::CruiseControl, Driver::LookAhead)
@@ -379,20 +444,6 @@ impl TruckPrior {
             Driver::CruiseControl => self.cc_check.validation(),
             Driver::LookAhead => self.lookahead_check.validation(),
         }
-    }
-
-    /// The look-ahead model is preferred once its errors are clearly below the CC model's, and
-    /// until they are clearly above (both are scored on the same points, so the sums compare).
-    fn update_preference(&mut self) {
-        let (cc, la) = (self.cc_check.validation(), self.lookahead_check.validation());
-        if cc.weight <= 0.0 {
-            return;
-        }
-        self.prefers_lookahead = if self.prefers_lookahead {
-            la.sse_model * SWITCH_RATIO <= cc.sse_model
-        } else {
-            la.sse_model < cc.sse_model * SWITCH_RATIO
-        };
     }
 
     /// Which model answers now (for traces and tests): "cc", "lookahead" or "constant".
@@ -434,15 +485,16 @@ impl Predictor for TruckPrior {
         }
         self.cc_check.score(obs);
         self.lookahead_check.score(obs);
-        self.update_preference();
+        self.duel.score(obs);
         if self.cc_check.due(now.t) {
             let h = Horizon {
                 length_s: SelfCheck::HORIZON_S,
                 dt: CHECK_DT_S,
             };
             let cc = self.cc_prediction(&now, &h);
-            self.cc_check.store(now.t, Some(cc));
             let lookahead = self.lookahead_prediction(&now, &h);
+            self.duel.store(&cc, &lookahead);
+            self.cc_check.store(now.t, Some(cc));
             self.lookahead_check.store(now.t, Some(lookahead));
         }
     }
@@ -453,9 +505,10 @@ impl Predictor for TruckPrior {
         };
         match self.answering() {
             Some(driver) => self.prediction_of(driver, &now, horizon),
-            None => {
-                ConstantSpeed::from_observation(self.recent.back().expect("current exists"), horizon)
-            }
+            None => ConstantSpeed::from_observation(
+                self.recent.back().expect("current exists"),
+                horizon,
+            ),
         }
     }
 
@@ -475,7 +528,7 @@ impl Predictor for TruckPrior {
         self.speeds = SpeedEstimates::new(self.speeds.own);
         self.cc_check = SelfCheck::default();
         self.lookahead_check = SelfCheck::default();
-        self.prefers_lookahead = false;
+        self.duel = ModelDuel::default();
         self.lookahead = None;
     }
 }
