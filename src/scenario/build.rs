@@ -8,7 +8,8 @@ use super::{FollowerKind, Scenario, ScenarioError};
 use crate::control::{self, ControllerKind, LeaderModel};
 use crate::follow::{FollowerController, GapAcc};
 use crate::mpc::MpcFollower;
-use crate::predict::{self, Predictor};
+use crate::predict::prior_fallback::UntrainedFallback;
+use crate::predict::{self, Predictor, TruckPrior};
 use crate::road::Road;
 use crate::sim::{
     run_follower, run_leader_ahead_of, Behind, FollowerRun, FollowerStart, LeaderRun,
@@ -107,12 +108,25 @@ impl Scenario {
 
     /// The predictor named by `follower.predictor`.
     pub fn predictor(&self, road: &Arc<Road>) -> Result<Box<dyn Predictor>, ScenarioError> {
-        predict::make(&self.raw.follower.predictor, road.clone()).map_err(|message| {
-            ScenarioError::Invalid {
-                file: self.file.clone(),
-                field: "follower.predictor".into(),
-                message,
+        let prior = || -> Box<dyn Predictor> {
+            Box::new(TruckPrior::new(
+                road.clone(),
+                &self.follower_params,
+                self.speeds,
+            ))
+        };
+        let made = match self.raw.follower.until_trained {
+            UntrainedFallback::TruckPrior => {
+                predict::make_with_prior(&self.raw.follower.predictor, road.clone(), prior)
             }
+            UntrainedFallback::Constant => {
+                predict::make(&self.raw.follower.predictor, road.clone())
+            }
+        };
+        made.map_err(|message| ScenarioError::Invalid {
+            file: self.file.clone(),
+            field: "follower.predictor".into(),
+            message,
         })
     }
 

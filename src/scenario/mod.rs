@@ -221,6 +221,11 @@ pub struct FollowerSection {
     /// Predictor used by the MPC follower.
     #[serde(default = "default_predictor")]
     pub predictor: String,
+    /// `truck_prior` (default): the follower's predictor also knows a truck made like its own
+    /// ([`crate::predict::TruckPrior`]: it answers until the predictor is trained and is one
+    /// more candidate of the ensembles); `constant`: constant speed until trained.
+    #[serde(default)]
+    pub until_trained: crate::predict::prior_fallback::UntrainedFallback,
 }
 
 fn default_follower() -> FollowerKind {
