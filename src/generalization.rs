@@ -9,12 +9,14 @@ use std::sync::Arc;
 
 use serde::Serialize;
 
+use crate::control::SetSpeeds;
 use crate::evaluate::{evaluate_log, LeaderLog};
 use crate::leader_set;
 use crate::predict;
 use crate::report::{ensure_dir, write_csv, write_json};
 use crate::road::Road;
 use crate::sysid::stats;
+use crate::vehicle::presets;
 
 /// Logs count towards the 60-150 s figures only where constant speed is off by this much
 /// [m/s]: on a near-flat drive there is nothing to predict.
@@ -25,6 +27,9 @@ pub const MIN_CONSTANT_RMSE: f64 = 1.0;
 pub const MAX_TRAIN_FRACTION: f64 = 0.6;
 /// The zoo's designs that are not ours.
 pub const OTHER_DESIGNS: [&str; 3] = ["pi", "eco", "human"];
+/// Suffix of a predictor name (`auto+prior`) that builds it as a follower of our 40 t truck at
+/// the default set speeds would, with the truck prior (`predict::make_with_truck_prior`).
+pub const WITH_PRIOR: &str = "+prior";
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Part {
@@ -38,7 +43,8 @@ pub struct GeneralizationArgs {
     /// Which part of the set to score: the tuning part or the held-out part.
     #[arg(long, value_enum, default_value_t = Part::Holdout)]
     pub part: Part,
-    /// Predictors to score (comma separated names of `evaluate --predictor`).
+    /// Predictors to score (comma separated names of `evaluate --predictor`; `NAME+prior`: as a
+    /// follower of our 40 t truck builds it, with the truck prior).
     #[arg(
         long,
         value_delimiter = ',',
@@ -178,7 +184,17 @@ impl Case {
 }
 
 fn score_case(case: &Case, name: &str, train_until: f64) -> anyhow::Result<CaseScore> {
-    let mut p = predict::make(name, case.road.clone()).map_err(|e| anyhow::anyhow!(e))?;
+    // `NAME+prior`: NAME as a follower of our 40 t truck at the default set speeds builds it.
+    let mut p = match name.strip_suffix(WITH_PRIOR) {
+        Some(base) => predict::make_with_truck_prior(
+            base,
+            case.road.clone(),
+            &presets::vecto40t(),
+            SetSpeeds::default(),
+        ),
+        None => predict::make(name, case.road.clone()),
+    }
+    .map_err(|e| anyhow::anyhow!(e))?;
     let train_until = case.train_until(train_until);
     let r = evaluate_log(&case.log, p.as_mut(), train_until, 150.0)
         .map_err(|e| e.context(format!("{} case {}", case.source, case.case)))?;

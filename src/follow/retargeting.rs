@@ -17,7 +17,6 @@ use crate::mpc::{MpcConfig, MpcFollower};
 use crate::predict;
 use crate::predict::following::{FollowingBound, FollowingSignal};
 use crate::predict::prior_fallback::UntrainedFallback;
-use crate::predict::TruckPrior;
 use crate::road::Road;
 use crate::vehicle::{Command, Truck, TruckParams};
 
@@ -115,13 +114,9 @@ impl RetargetingMpc {
             };
             let road = Arc::clone(&self.road);
             let mut predictor = match self.until_trained {
-                UntrainedFallback::TruckPrior => predict::make_with_prior(name, road, || {
-                    Box::new(TruckPrior::new(
-                        Arc::clone(&self.road),
-                        &self.params,
-                        self.own_speeds,
-                    ))
-                }),
+                UntrainedFallback::TruckPrior => {
+                    predict::make_with_truck_prior(name, road, &self.params, self.own_speeds)
+                }
                 UntrainedFallback::Constant => predict::make(name, road),
             }
             .expect("checked at construction");

@@ -254,6 +254,20 @@ pub fn make_with_prior(
     }
 }
 
+/// [`make_with_prior`] with the [`TruckPrior`] of a follower made like `own` with the set speeds
+/// `own_speeds`.
+pub fn make_with_truck_prior(
+    name: &str,
+    road: Arc<Road>,
+    own: &crate::vehicle::TruckParams,
+    own_speeds: crate::control::SetSpeeds,
+) -> Result<Box<dyn Predictor>, String> {
+    let prior_road = road.clone();
+    make_with_prior(name, road, || {
+        Box::new(TruckPrior::new(prior_road.clone(), own, own_speeds))
+    })
+}
+
 fn build(
     name: &str,
     road: Arc<Road>,

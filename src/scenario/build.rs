@@ -9,7 +9,7 @@ use crate::control::{self, ControllerKind, LeaderModel};
 use crate::follow::{FollowerController, GapAcc};
 use crate::mpc::MpcFollower;
 use crate::predict::prior_fallback::UntrainedFallback;
-use crate::predict::{self, Predictor, TruckPrior};
+use crate::predict::{self, Predictor};
 use crate::road::Road;
 use crate::sim::{
     run_follower, run_leader_ahead_of, Behind, FollowerRun, FollowerStart, LeaderRun,
@@ -108,17 +108,13 @@ impl Scenario {
 
     /// The predictor named by `follower.predictor`.
     pub fn predictor(&self, road: &Arc<Road>) -> Result<Box<dyn Predictor>, ScenarioError> {
-        let prior = || -> Box<dyn Predictor> {
-            Box::new(TruckPrior::new(
+        let made = match self.raw.follower.until_trained {
+            UntrainedFallback::TruckPrior => predict::make_with_truck_prior(
+                &self.raw.follower.predictor,
                 road.clone(),
                 &self.follower_params,
                 self.speeds,
-            ))
-        };
-        let made = match self.raw.follower.until_trained {
-            UntrainedFallback::TruckPrior => {
-                predict::make_with_prior(&self.raw.follower.predictor, road.clone(), prior)
-            }
+            ),
             UntrainedFallback::Constant => {
                 predict::make(&self.raw.follower.predictor, road.clone())
             }
