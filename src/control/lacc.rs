@@ -167,20 +167,30 @@ impl LookAheadCruiseControl {
         };
         let floor = self.floor_speed();
         let delay_m = truck.v * cfg.replan_s;
-        let coast_now = model.run(
-            truck.s,
-            truck.v,
-            Policy::Coast {
-                after_m: 0.0,
-                floor,
-            },
-        );
         let cc = model.run(
             truck.s,
             truck.v,
             Policy::Cruise {
                 v_ref: sp.v_cc,
                 until_m: f64::INFINITY,
+            },
+        );
+        // The coast futures matter only where CC would brake ahead or the truck is coasting:
+        // elsewhere (most re-plans) they are not run, which changes no decision.
+        if cc.brake_j <= 0.0 && self.mode != LaccMode::Coast {
+            self.mode = if self.boost_needed(&model, truck, &cc) {
+                LaccMode::Boost
+            } else {
+                LaccMode::Cruise
+            };
+            return;
+        }
+        let coast_now = model.run(
+            truck.s,
+            truck.v,
+            Policy::Coast {
+                after_m: 0.0,
+                floor,
             },
         );
         let coast_pays = cc.brake_j > 0.0 && self.coast_pays(&coast_now);
