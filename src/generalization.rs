@@ -13,6 +13,7 @@ use crate::control::SetSpeeds;
 use crate::evaluate::{evaluate_log, LeaderLog};
 use crate::leader_set;
 use crate::predict;
+use crate::predict::prior_fallback::UntrainedFallback;
 use crate::report::{ensure_dir, write_csv, write_json};
 use crate::road::Road;
 use crate::sysid::stats;
@@ -28,7 +29,7 @@ pub const MAX_TRAIN_FRACTION: f64 = 0.6;
 /// The zoo's designs that are not ours.
 pub const OTHER_DESIGNS: [&str; 3] = ["pi", "eco", "human"];
 /// Suffix of a predictor name (`auto+prior`) that builds it as a follower of our 40 t truck at
-/// the default set speeds would, with the truck prior (`predict::make_with_truck_prior`).
+/// the default set speeds would, with the truck prior (`predict::make_for_follower`).
 pub const WITH_PRIOR: &str = "+prior";
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -186,9 +187,10 @@ impl Case {
 fn score_case(case: &Case, name: &str, train_until: f64) -> anyhow::Result<CaseScore> {
     // `NAME+prior`: NAME as a follower of our 40 t truck at the default set speeds builds it.
     let mut p = match name.strip_suffix(WITH_PRIOR) {
-        Some(base) => predict::make_with_truck_prior(
+        Some(base) => predict::make_for_follower(
             base,
             case.road.clone(),
+            UntrainedFallback::TruckPrior,
             &presets::vecto40t(),
             SetSpeeds::default(),
         ),

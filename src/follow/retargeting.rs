@@ -112,13 +112,13 @@ impl RetargetingMpc {
                 leader_length_m: len,
                 ..self.config.clone()
             };
-            let road = Arc::clone(&self.road);
-            let mut predictor = match self.until_trained {
-                UntrainedFallback::TruckPrior => {
-                    predict::make_with_truck_prior(name, road, &self.params, self.own_speeds)
-                }
-                UntrainedFallback::Constant => predict::make(name, road),
-            }
+            let mut predictor = predict::make_for_follower(
+                name,
+                Arc::clone(&self.road),
+                self.until_trained,
+                &self.params,
+                self.own_speeds,
+            )
             .expect("checked at construction");
             if let Some(signal) = &self.following {
                 signal.set(None);

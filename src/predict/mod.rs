@@ -237,7 +237,7 @@ pub fn make(name: &str, road: Arc<Road>) -> Result<Box<dyn Predictor>, String> {
 pub fn make_with_prior(
     name: &str,
     road: Arc<Road>,
-    prior: impl Fn() -> Box<dyn Predictor>,
+    prior: impl FnOnce() -> Box<dyn Predictor>,
 ) -> Result<Box<dyn Predictor>, String> {
     if matches!(name, "auto" | "ensemble") {
         build(name, road, Some(prior()))
@@ -254,18 +254,24 @@ pub fn make_with_prior(
     }
 }
 
-/// [`make_with_prior`] with the [`TruckPrior`] of a follower made like `own` with the set speeds
-/// `own_speeds`.
-pub fn make_with_truck_prior(
+/// The predictor `name` of a follower made like `own` with the set speeds `own_speeds`: with its
+/// [`TruckPrior`] ([`make_with_prior`]) or, for `UntrainedFallback::Constant`, as [`make`] builds it.
+pub fn make_for_follower(
     name: &str,
     road: Arc<Road>,
+    until_trained: prior_fallback::UntrainedFallback,
     own: &crate::vehicle::TruckParams,
     own_speeds: crate::control::SetSpeeds,
 ) -> Result<Box<dyn Predictor>, String> {
-    let prior_road = road.clone();
-    make_with_prior(name, road, || {
-        Box::new(TruckPrior::new(prior_road.clone(), own, own_speeds))
-    })
+    match until_trained {
+        prior_fallback::UntrainedFallback::Constant => make(name, road),
+        prior_fallback::UntrainedFallback::TruckPrior => {
+            let prior_road = road.clone();
+            make_with_prior(name, road, || {
+                Box::new(TruckPrior::new(prior_road, own, own_speeds))
+            })
+        }
+    }
 }
 
 fn build(

@@ -10,7 +10,9 @@ use super::{Estimates, Horizon, Observation, Predictor, Trajectory};
 pub enum UntrainedFallback {
     /// Constant speed (the thesis' baseline).
     Constant,
-    /// The [`TruckPrior`]: a truck made like the follower, under CC with downhill speed control.
+    /// The [`TruckPrior`]: a truck made like the follower, under CC with downhill speed control
+    /// or under our LACC (for `auto` and `ensemble` also a candidate of their mix, see
+    /// [`super::make_with_prior`]).
     /// The default: SUMO hilly20, 10 seeds, the prior alone (before `auto` became the ensemble;
     /// README.md has today's figures) moved the predictor followers' saving against constant
     /// speed from 1.10 to 2.95 % and the followers over 1.3x their leader's brake energy from 38

@@ -22,12 +22,14 @@
 //! The prior is a guess about a truck nobody described, so it scores its own predictions like
 //! the grey box does ([`SelfCheck`]): every 10 s it stores each model's 150 s prediction and
 //! later compares them with what was measured, next to constant speed. The CC model answers
-//! until the look-ahead model's errors are clearly smaller (by the self-check's hysteresis);
-//! while the answering model is the worse of it and constant speed, the other trusted model
-//! answers, and with neither trusted it predicts constant speed (`is_trained` false).
+//! until the look-ahead model's errors are clearly smaller where the two disagree
+//! ([`ModelDuel`]); while the answering model is the worse of it and constant speed, the other
+//! trusted model answers, and with neither trusted it predicts constant speed (`is_trained`
+//! false).
 
 use std::collections::VecDeque;
 
+use super::switched_greybox::push_capped;
 use super::switched_greybox::self_check::{DuePoints, SelfCheck, Validation};
 use super::{interp, ConstantSpeed, Horizon, Observation, Predictor, RoadMap, Trajectory};
 use crate::control::{LaccConfig, LookAheadCruiseControl, SetSpeeds, TargetController};
@@ -213,10 +215,8 @@ impl ModelDuel {
             points.push(cc.t[k], (cc.v[k], lookahead.v[k]));
         }
         // Every check whose points can still mature, plus slack.
-        if self.checks.len() > (SelfCheck::HORIZON_S / CHECK_DT_S) as usize + 2 {
-            self.checks.pop_front();
-        }
-        self.checks.push_back(points);
+        let cap = (SelfCheck::HORIZON_S / CHECK_DT_S) as usize + 3;
+        push_capped(&mut self.checks, points, cap);
     }
 
     /// Scores the matured points where the models disagree and updates the preference.

@@ -8,7 +8,6 @@ use super::{FollowerKind, Scenario, ScenarioError};
 use crate::control::{self, ControllerKind, LeaderModel};
 use crate::follow::{FollowerController, GapAcc};
 use crate::mpc::MpcFollower;
-use crate::predict::prior_fallback::UntrainedFallback;
 use crate::predict::{self, Predictor};
 use crate::road::Road;
 use crate::sim::{
@@ -108,17 +107,13 @@ impl Scenario {
 
     /// The predictor named by `follower.predictor`.
     pub fn predictor(&self, road: &Arc<Road>) -> Result<Box<dyn Predictor>, ScenarioError> {
-        let made = match self.raw.follower.until_trained {
-            UntrainedFallback::TruckPrior => predict::make_with_truck_prior(
-                &self.raw.follower.predictor,
-                road.clone(),
-                &self.follower_params,
-                self.speeds,
-            ),
-            UntrainedFallback::Constant => {
-                predict::make(&self.raw.follower.predictor, road.clone())
-            }
-        };
+        let made = predict::make_for_follower(
+            &self.raw.follower.predictor,
+            road.clone(),
+            self.raw.follower.until_trained,
+            &self.follower_params,
+            self.speeds,
+        );
         made.map_err(|message| ScenarioError::Invalid {
             file: self.file.clone(),
             field: "follower.predictor".into(),

@@ -147,7 +147,8 @@ pub enum TypeControl {
         #[serde(default)]
         predictor_behind_mpc: Option<String>,
         /// What the predictors answer until trained: `constant` or `truck_prior` (a truck
-        /// made like this one under CC + DHSC, `leadpredict::predict::truck_prior`).
+        /// made like this one under CC + DHSC or under our LACC, also a candidate of `auto`'s
+        /// mix; `leadpredict::predict::truck_prior`).
         #[serde(default)]
         until_trained: UntrainedFallback,
         #[serde(default = "default_v_cc")]

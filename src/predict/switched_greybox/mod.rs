@@ -218,7 +218,8 @@ impl SwitchedGreybox {
     }
 }
 
-fn push_capped<T>(q: &mut VecDeque<T>, x: T, cap: usize) {
+/// Appends `x`, dropping the oldest element first when `q` already holds `cap`.
+pub(crate) fn push_capped<T>(q: &mut VecDeque<T>, x: T, cap: usize) {
     if q.len() >= cap {
         q.pop_front();
     }
