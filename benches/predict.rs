@@ -10,12 +10,15 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
-use leadpredict::control::ControllerKind;
+use leadpredict::control::{ControllerKind, SetSpeeds};
 use leadpredict::evaluate::LeaderLog;
+use leadpredict::generalization::WITH_PRIOR;
+use leadpredict::predict::prior_fallback::UntrainedFallback;
 use leadpredict::predict::{self, Horizon, Observation, Predictor};
 use leadpredict::road::Road;
 use leadpredict::study::{default_leader, long_haul_road};
 use leadpredict::sysid::stats;
+use leadpredict::vehicle::presets;
 
 const TRAIN: usize = 1200;
 
@@ -27,8 +30,21 @@ fn obs(log: &LeaderLog, i: usize) -> Observation {
     }
 }
 
+/// `NAME+prior` is NAME as a follower of our 40 t truck builds it, with the truck prior in the
+/// mix (SUMO and scenario files build `auto` so); its look-ahead model's re-simulations (every
+/// 10 s or on drift) land in some steps, like refits.
 fn trained(name: &str, road: &Arc<Road>, log: &LeaderLog) -> Box<dyn Predictor> {
-    let mut p = predict::make(name, road.clone()).unwrap();
+    let mut p = match name.strip_suffix(WITH_PRIOR) {
+        Some(base) => predict::make_for_follower(
+            base,
+            road.clone(),
+            UntrainedFallback::TruckPrior,
+            &presets::vecto40t(),
+            SetSpeeds::default(),
+        ),
+        None => predict::make(name, road.clone()),
+    }
+    .unwrap();
     for i in 0..TRAIN {
         p.observe(&obs(log, i));
     }
@@ -37,7 +53,13 @@ fn trained(name: &str, road: &Arc<Road>, log: &LeaderLog) -> Box<dyn Predictor> 
 
 /// Times every step of one pass over the test period: the median is the common step, the p99
 /// and the mean show the refits.
-fn per_step_summary(name: &str, road: &Arc<Road>, log: &LeaderLog, horizon: &Horizon) {
+fn per_step_summary(
+    name: &str,
+    leader: ControllerKind,
+    road: &Arc<Road>,
+    log: &LeaderLog,
+    horizon: &Horizon,
+) {
     let mut p = trained(name, road, log);
     let us: Vec<f64> = (TRAIN..log.len())
         .map(|i| {
@@ -49,7 +71,7 @@ fn per_step_summary(name: &str, road: &Arc<Road>, log: &LeaderLog, horizon: &Hor
         .collect();
     let mean = us.iter().sum::<f64>() / us.len() as f64;
     println!(
-        "{name}: {} steps, median {:.1} us, p99 {:.1} us, mean {:.1} us",
+        "{name} behind {leader:?}: {} steps, median {:.1} us, p99 {:.1} us, mean {:.1} us",
         us.len(),
         stats::median(&us),
         stats::p99(&us),
@@ -67,29 +89,34 @@ fn observe_and_predict(c: &mut Criterion) {
         // `auto` (the default) is the ensemble, which runs every candidate; `classifier` two.
         ("classifier", ControllerKind::Lacc),
         ("auto", ControllerKind::Lacc),
+        ("auto+prior", ControllerKind::Lacc),
+        ("auto+prior", ControllerKind::Cc),
         ("ensemble", ControllerKind::Lacc),
     ] {
         let log = default_leader(&road, leader, 1);
-        per_step_summary(name, &road, &log, &horizon);
+        per_step_summary(name, leader, &road, &log, &horizon);
         let mut p = trained(name, &road, &log);
         let mut i = TRAIN;
-        c.bench_function(&format!("{name} observe + predict 150 s"), |b| {
-            b.iter_custom(|iters| {
-                let mut total = Duration::ZERO;
-                for _ in 0..iters {
-                    if i == log.len() {
-                        p = trained(name, &road, &log);
-                        i = TRAIN;
+        c.bench_function(
+            &format!("{name} behind {leader:?} observe + predict 150 s"),
+            |b| {
+                b.iter_custom(|iters| {
+                    let mut total = Duration::ZERO;
+                    for _ in 0..iters {
+                        if i == log.len() {
+                            p = trained(name, &road, &log);
+                            i = TRAIN;
+                        }
+                        let started = Instant::now();
+                        p.observe(&obs(&log, i));
+                        black_box(p.predict(&horizon));
+                        total += started.elapsed();
+                        i += 1;
                     }
-                    let started = Instant::now();
-                    p.observe(&obs(&log, i));
-                    black_box(p.predict(&horizon));
-                    total += started.elapsed();
-                    i += 1;
-                }
-                total
-            })
-        });
+                    total
+                })
+            },
+        );
     }
 }
 

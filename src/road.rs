@@ -27,6 +27,23 @@ pub enum RoadError {
     Invalid(String),
 }
 
+/// A bin's road angle with its cosine and sine, computed once per bin: the resistance models
+/// ask for them at every integration step (atan and sincos were 13 % of a SUMO run's CPU).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Slope {
+    /// alpha = atan(grade) [rad].
+    pub angle: f64,
+    pub cos: f64,
+    pub sin: f64,
+}
+
+impl Slope {
+    pub fn of_angle(angle: f64) -> Slope {
+        let (sin, cos) = angle.sin_cos();
+        Slope { angle, cos, sin }
+    }
+}
+
 /// A road profile with piecewise-constant grade.
 #[derive(Debug, Clone)]
 pub struct Road {
@@ -36,6 +53,8 @@ pub struct Road {
     grade: Vec<f64>,
     /// Elevation at the start of each bin [m].
     elevation: Vec<f64>,
+    /// Road angle of each bin, with its cosine and sine.
+    slopes: Vec<Slope>,
     /// Length of the last bin [m] (the typical bin length).
     last_len: f64,
     name: String,
@@ -81,10 +100,12 @@ impl Road {
             };
             z += grade[i] * len;
         }
+        let slopes = grade.iter().map(|g| Slope::of_angle(g.atan())).collect();
         Ok(Road {
             s,
             grade,
             elevation,
+            slopes,
             last_len,
             name: name.to_string(),
         })
@@ -225,7 +246,28 @@ impl Road {
 
     /// Road angle alpha(s) = atan(grade) [rad].
     pub fn angle(&self, s: f64) -> f64 {
-        self.grade(s).atan()
+        self.slopes[self.bin(s)].angle
+    }
+
+    /// Road angle at distance `s` with its cosine and sine.
+    pub fn slope(&self, s: f64) -> Slope {
+        self.slopes[self.bin(s)]
+    }
+
+    /// [`Road::slope`] at each of `positions`, which must not decrease: one search, then a walk
+    /// along the bins (a look-ahead plan reads 150 positions 20 m apart).
+    pub fn slopes_along(&self, positions: impl IntoIterator<Item = f64>) -> Vec<Slope> {
+        let mut positions = positions.into_iter().peekable();
+        let mut i = positions.peek().map_or(0, |&s| self.bin(s));
+        positions
+            .map(|s| {
+                debug_assert!(s.is_nan() || s >= self.s[i] || i == 0, "positions decrease");
+                while i + 1 < self.s.len() && self.s[i + 1] <= s {
+                    i += 1;
+                }
+                self.slopes[i]
+            })
+            .collect()
     }
 
     /// Elevation at distance `s` [m], continuous and piecewise linear.
@@ -387,6 +429,21 @@ mod tests {
         }
         // A road already long enough stays one copy.
         assert_eq!(road.repeated(period).len(), road.len());
+    }
+
+    #[test]
+    fn slopes_along_a_path_are_the_slopes_at_each_point() {
+        let road = RoadBuilder::new("r", 10.0)
+            .flat(100.0)
+            .ramp(55.0, 0.03)
+            .ramp(40.0, -0.05)
+            .build();
+        let positions: Vec<f64> = (0..40).map(|k| -20.0 + k as f64 * 7.5).collect();
+        let along = road.slopes_along(positions.iter().copied());
+        for (s, slope) in positions.iter().zip(&along) {
+            assert_eq!(*slope, road.slope(*s), "at {s} m");
+            assert_eq!(slope.angle, road.grade(*s).atan());
+        }
     }
 
     #[test]

@@ -46,7 +46,7 @@
 //! The controller sees only its own truck (parameters and state) and the road map.
 
 use super::{ControllerKind, CruiseControl, SetSpeeds, TargetController};
-use crate::road::Road;
+use crate::road::{Road, Slope};
 use crate::vehicle::{Command, Truck, TruckParams};
 
 const KMH: f64 = 1.0 / 3.6;
@@ -156,19 +156,18 @@ impl LookAheadCruiseControl {
         if !self.table.as_ref().is_some_and(|t| t.is_for(&truck.params)) {
             self.table = Some(PlanTable::of(&truck.params));
         }
-        let model = Lookahead {
-            params: &truck.params,
-            table: self.table.as_ref().expect("built above"),
+        let model = Lookahead::new(
+            &truck.params,
+            self.table.as_ref().expect("built above"),
             road,
-            ds: cfg.plan_ds_m,
-            steps: (cfg.preview_m / cfg.plan_ds_m).ceil() as usize,
-            v_cc: sp.v_cc,
-            v_dhsc: sp.v_dhsc,
-        };
+            truck.s,
+            cfg.plan_ds_m,
+            (cfg.preview_m / cfg.plan_ds_m).ceil() as usize,
+            sp,
+        );
         let floor = self.floor_speed();
         let delay_m = truck.v * cfg.replan_s;
         let cc = model.run(
-            truck.s,
             truck.v,
             Policy::Cruise {
                 v_ref: sp.v_cc,
@@ -186,7 +185,6 @@ impl LookAheadCruiseControl {
             return;
         }
         let coast_now = model.run(
-            truck.s,
             truck.v,
             Policy::Coast {
                 after_m: 0.0,
@@ -210,7 +208,6 @@ impl LookAheadCruiseControl {
             }
             _ => {
                 let coast_later = model.run(
-                    truck.s,
                     truck.v,
                     Policy::Coast {
                         after_m: delay_m,
@@ -255,7 +252,6 @@ impl LookAheadCruiseControl {
             return false;
         }
         let boosted = model.run(
-            truck.s,
             truck.v,
             Policy::Cruise {
                 v_ref: self.speeds.v_cc + cfg.boost,
@@ -360,11 +356,34 @@ impl PlanTable {
 struct Lookahead<'a> {
     params: &'a TruckParams,
     table: &'a PlanTable,
-    road: &'a Road,
+    /// The road at the middle of each step from where the plan starts (every future of a
+    /// re-plan starts there).
+    slopes: Vec<Slope>,
     ds: f64,
-    steps: usize,
     v_cc: f64,
     v_dhsc: f64,
+}
+
+impl<'a> Lookahead<'a> {
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        params: &'a TruckParams,
+        table: &'a PlanTable,
+        road: &Road,
+        s0: f64,
+        ds: f64,
+        steps: usize,
+        speeds: SetSpeeds,
+    ) -> Self {
+        Lookahead {
+            params,
+            table,
+            slopes: road.slopes_along((0..steps).map(|k| s0 + k as f64 * ds + 0.5 * ds)),
+            ds,
+            v_cc: speeds.v_cc,
+            v_dhsc: speeds.v_dhsc,
+        }
+    }
 }
 
 /// How far above v_CC the coasting truck must get before the downhill counts as having lifted it
@@ -375,7 +394,7 @@ impl Lookahead<'_> {
     /// Integrates v over distance with constant acceleration per step (v'^2 = v^2 + 2 a ds, exact
     /// for constant force over the step), the engine holding the policy's reference when it can,
     /// coasting in gear otherwise, and the DHSC brakes holding v_DHSC.
-    fn run(&self, s0: f64, v0: f64, policy: Policy) -> Outcome {
+    fn run(&self, v0: f64, policy: Policy) -> Outcome {
         let p = self.params;
         let mut v = v0.max(0.5);
         let mut out = Outcome {
@@ -393,9 +412,8 @@ impl Lookahead<'_> {
         let mut climb_since_peak = false;
         let mut coasting_done = false;
         let mut risen = false;
-        for k in 0..self.steps {
+        for (k, &slope) in self.slopes.iter().enumerate() {
             let x = k as f64 * self.ds;
-            let alpha = self.road.angle(s0 + x + 0.5 * self.ds);
             let v_ref = match policy {
                 Policy::Cruise { v_ref, until_m } if x < until_m => v_ref,
                 Policy::Cruise { .. } => self.v_cc,
@@ -420,7 +438,7 @@ impl Lookahead<'_> {
                 }
             };
             let (m, coast_force, full_force) = self.table.at(v);
-            let resistance = p.resistance(v, alpha);
+            let resistance = p.resistance_on(v, slope);
             let a_coast = (coast_force - resistance) / m;
             let a_full = (full_force - resistance) / m;
             let advance = |a: f64| (v * v + 2.0 * a * self.ds).max(0.25).sqrt();
@@ -510,17 +528,9 @@ mod tests {
     use crate::road::RoadBuilder;
     use crate::vehicle::presets;
 
-    fn model<'a>(params: &'a TruckParams, road: &'a Road) -> Lookahead<'a> {
-        let sp = SetSpeeds::default();
-        Lookahead {
-            params,
-            table: Box::leak(Box::new(PlanTable::of(params))),
-            road,
-            ds: 20.0,
-            steps: 150,
-            v_cc: sp.v_cc,
-            v_dhsc: sp.v_dhsc,
-        }
+    fn model<'a>(params: &'a TruckParams, road: &Road) -> Lookahead<'a> {
+        let table = Box::leak(Box::new(PlanTable::of(params)));
+        Lookahead::new(params, table, road, 0.0, 20.0, 150, SetSpeeds::default())
     }
 
     #[test]
@@ -532,12 +542,12 @@ mod tests {
             until_m: f64::INFINITY,
         };
         let flat = RoadBuilder::new("flat", 10.0).flat(4000.0).build();
-        let out = model(&params, &flat).run(0.0, v_cc, cruise);
+        let out = model(&params, &flat).run(v_cc, cruise);
         assert_eq!(out.brake_j, 0.0);
         assert!((out.min_v - v_cc).abs() < 1e-9 && (out.peak - v_cc).abs() < 1e-9);
         // 3 km at -4 %: the brakes must absorb roughly the potential energy minus the losses.
         let descent = RoadBuilder::new("d", 10.0).ramp(3000.0, -0.04).build();
-        let out = model(&params, &descent).run(0.0, v_cc, cruise);
+        let out = model(&params, &descent).run(v_cc, cruise);
         let potential = params.k_g() * 0.04 * 3000.0;
         assert!(
             out.brake_j > 0.3 * potential && out.brake_j < potential,
@@ -552,7 +562,6 @@ mod tests {
         let sp = SetSpeeds::default();
         let flat = RoadBuilder::new("flat", 10.0).flat(4000.0).build();
         let out = model(&params, &flat).run(
-            0.0,
             sp.v_cc,
             Policy::Coast {
                 after_m: 0.0,

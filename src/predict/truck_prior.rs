@@ -33,6 +33,7 @@ use super::switched_greybox::push_capped;
 use super::switched_greybox::self_check::{DuePoints, SelfCheck, Validation};
 use super::{interp, ConstantSpeed, Horizon, Observation, Predictor, RoadMap, Trajectory};
 use crate::control::{LaccConfig, LookAheadCruiseControl, SetSpeeds, TargetController};
+use crate::road::Slope;
 use crate::sysid::stats::{self, Histogram, LsLine};
 use crate::vehicle::{Truck, TruckParams};
 
@@ -130,8 +131,8 @@ impl Forces {
     }
 
     /// Accelerations at full load and coasting [m/s^2].
-    fn accelerations(&self, v: f64, alpha: f64) -> (f64, f64) {
-        let r = self.params.resistance(v, alpha);
+    fn accelerations(&self, v: f64, slope: Slope) -> (f64, f64) {
+        let r = self.params.resistance_on(v, slope);
         (
             (Self::table(&self.full, v) - r) / self.m_tot,
             (Self::table(&self.coast, v) - r) / self.m_tot,
@@ -143,8 +144,8 @@ impl Forces {
 /// angle `alpha`: below the cruise speed a gentle recovery ([`RECOVERY_TIME_S`], at most full
 /// load, at least coasting; never past it), above it coasting (never below it while full load
 /// could hold it), never above the cap unless already there.
-fn cc_dhsc_step(forces: &Forces, v: f64, alpha: f64, dt: f64, v_cc: f64, v_cap: f64) -> f64 {
-    let (a_full, a_coast) = forces.accelerations(v, alpha);
+fn cc_dhsc_step(forces: &Forces, v: f64, slope: Slope, dt: f64, v_cc: f64, v_cap: f64) -> f64 {
+    let (a_full, a_coast) = forces.accelerations(v, slope);
     let next = if v < v_cc {
         let recovery = a_full.min((v_cc - v) / RECOVERY_TIME_S);
         (v + recovery.max(a_coast) * dt).min(v_cc.max(v + a_coast * dt))
@@ -166,6 +167,9 @@ fn cc_dhsc_step(forces: &Forces, v: f64, alpha: f64, dt: f64, v_cc: f64, v_cap: 
 struct SpeedEstimates {
     own: SetSpeeds,
     level: Histogram,
+    /// The level-road speeds' kernel mode once there are enough of them, kept up to date by
+    /// [`SpeedEstimates::add_level`] (every prediction asks for it).
+    level_mode: Option<f64>,
     max_smoothed: f64,
 }
 
@@ -174,17 +178,23 @@ impl SpeedEstimates {
         SpeedEstimates {
             own,
             level: Histogram::new(0.0, HIST_BIN, (TABLE_MAX_V * 2.0 / HIST_BIN) as usize),
+            level_mode: None,
             max_smoothed: 0.0,
+        }
+    }
+
+    fn add_level(&mut self, v: f64) {
+        self.level.add(v);
+        if self.level.total() >= MIN_LEVEL_SAMPLES {
+            self.level_mode = Some(self.level.kernel_mode(MODE_STD, 0));
         }
     }
 
     /// Cruise speed and downhill cap [m/s].
     fn set_speeds(&self) -> (f64, f64) {
-        let (v_cc, cap) = if self.level.total() >= MIN_LEVEL_SAMPLES {
-            let v_cc = self.level.kernel_mode(MODE_STD, 0);
-            (v_cc, v_cc + DHSC_OFFSET_MPS)
-        } else {
-            (self.own.v_cc, self.own.v_dhsc)
+        let (v_cc, cap) = match self.level_mode {
+            Some(v_cc) => (v_cc, v_cc + DHSC_OFFSET_MPS),
+            None => (self.own.v_cc, self.own.v_dhsc),
         };
         let cap = cap.max(self.max_smoothed).min(SPEED_LIMITER_MPS);
         (v_cc, cap.max(v_cc))
@@ -321,8 +331,8 @@ impl TruckPrior {
         v.push(vk);
         for _ in 1..n {
             // The grade half a step ahead: the mean over the step's path.
-            let alpha = self.road.angle(s + 0.5 * vk * dt);
-            let next = cc_dhsc_step(&self.forces, vk, alpha, dt, v_cc, v_cap);
+            let slope = self.road.slope(s + 0.5 * vk * dt);
+            let next = cc_dhsc_step(&self.forces, vk, slope, dt, v_cc, v_cap);
             s += 0.5 * (vk + next) * dt;
             vk = next;
             v.push(vk);
@@ -470,7 +480,7 @@ impl Predictor for TruckPrior {
         }
         self.recent.push_back(*obs);
         if stats::is_level(self.road.angle(obs.s)) {
-            self.speeds.level.add(obs.v);
+            self.speeds.add_level(obs.v);
         }
         let Some(now) = self.current() else { return };
         if self.recent.len() == CURRENT_SPEED_SAMPLES {

@@ -20,7 +20,7 @@ pub use drafting::Drafting;
 pub use fuel_map::FuelMap;
 pub use gearbox::ShiftStrategy;
 
-use crate::road::Road;
+use crate::road::{Road, Slope};
 
 pub use crate::units::RPM_PER_RAD_S;
 
@@ -129,7 +129,12 @@ impl TruckParams {
 
     /// Resistance force k_a v^2 + k_r cos(alpha) + k_g sin(alpha) [N].
     pub fn resistance(&self, v: f64, alpha: f64) -> f64 {
-        self.k_a() * v * v + self.k_r() * alpha.cos() + self.k_g() * alpha.sin()
+        self.resistance_on(v, Slope::of_angle(alpha))
+    }
+
+    /// [`TruckParams::resistance`] on a slope whose cosine and sine are known (a road bin's).
+    pub fn resistance_on(&self, v: f64, slope: Slope) -> f64 {
+        self.k_a() * v * v + self.k_r() * slope.cos + self.k_g() * slope.sin
     }
 
     /// Largest retarder force available at speed `v` [N].
@@ -281,8 +286,7 @@ impl Truck {
         let p = &self.params;
         let a = self.applied(v, cmd);
         let g = self.gear;
-        let alpha = road.angle(s);
-        let mut f = p.k_e(g) * a.te - self.resistance(v, alpha) - a.retarder - a.service;
+        let mut f = p.k_e(g) * a.te - self.resistance_on(v, road.slope(s)) - a.retarder - a.service;
         if v <= 0.0 && f < 0.0 {
             // A stopped truck does not roll backwards (parking brake holds it).
             f = 0.0;
@@ -359,8 +363,13 @@ impl Truck {
 
     /// Resistance with this truck's current drag ratio [N].
     pub fn resistance(&self, v: f64, alpha: f64) -> f64 {
+        self.resistance_on(v, Slope::of_angle(alpha))
+    }
+
+    /// [`Truck::resistance`] on a slope whose cosine and sine are known (a road bin's).
+    pub fn resistance_on(&self, v: f64, slope: Slope) -> f64 {
         let p = &self.params;
-        p.resistance(v, alpha) + (self.drag_ratio - 1.0) * p.k_a() * v * v
+        p.resistance_on(v, slope) + (self.drag_ratio - 1.0) * p.k_a() * v * v
     }
 
     /// The command that produces the net wheel force `force` [N] in the current gear: traction
