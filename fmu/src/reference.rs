@@ -113,7 +113,7 @@ pub fn platoon_runs(
                 drafting,
                 ..mpc_config(GAP0, 12.0, 150.0, 25.0, 0.0)
             },
-            make_predictor("auto", road)?,
+            make_predictor("auto", "truck_prior", road, &params, V0, 25.0)?,
             road.clone(),
             &params,
         )),

@@ -13,13 +13,14 @@ use leadpredict::limits::{
 use std::sync::Arc;
 use std::time::Instant;
 
-use leadpredict::control::ControllerKind;
+use leadpredict::control::{ControllerKind, SetSpeeds};
 use leadpredict::follow::{FollowerController, FollowerInput, GapAcc};
 use leadpredict::mpc::{FallbackReason, MpcConfig, MpcFollower, QpStatus};
+use leadpredict::predict::prior_fallback::UntrainedFallback;
 use leadpredict::predict::{Estimates, Horizon, Observation, Predictor, Trajectory};
 use leadpredict::road::Road;
 use leadpredict::sensor::{GpsReading, RadarReading};
-use leadpredict::vehicle::{Command, Drafting, Truck, DRY_ASPHALT_MU};
+use leadpredict::vehicle::{Command, Drafting, Truck, TruckParams, DRY_ASPHALT_MU};
 
 use super::truck::{substeps, DEFAULT_ROAD};
 use super::{road_with_end, truck_params, RoadEnd, PAST_ROAD_END_DOC};
@@ -43,6 +44,7 @@ pub mod vr {
     pub const ROAD_GRADE_TABLE: u32 = 14;
     pub const MU: u32 = 15;
     pub const PAST_ROAD_END: u32 = 16;
+    pub const UNTRAINED: u32 = 17;
 
     pub const V_OWN: u32 = 100;
     pub const S_OWN: u32 = 101;
@@ -89,6 +91,7 @@ const VARIABLES: &[Variable] = &[
     real_parameter("mu", vr::MU, DRY_ASPHALT_MU, "1", MU.0, MU.1, "Tyre-road friction: the MPC and its emergency law plan braking up to mu m g (set the plant Truck's mu alike)"),
     string_parameter("follower", vr::FOLLOWER, "mpc", "Controller: mpc (leader predictor + fuel-saving MPC) or acc (constant-gap ACC; the predictor then only feeds the prediction outputs)"),
     string_parameter("predictor", vr::PREDICTOR, "auto", "Leader predictor: auto (an online mix of the CC and LACC predictors, the learned map and constant speed, weighted by their recent errors; it also names the leader's controller), classifier (the CC or LACC predictor of the controller it names), ensemble, learned, switched_arx, switched_greybox, arx or constant"),
+    string_parameter("until_trained", vr::UNTRAINED, "truck_prior", "What the predictor answers until it is trained: truck_prior (a truck made like this one, at v_set until the leader's level-road speed is seen, under cruise control with downhill speed control or under look-ahead cruise control, whichever has predicted better; for auto and ensemble also a candidate of their mix) or constant (constant speed, the thesis' fallback)"),
     real_parameter("desired_gap", vr::DESIRED_GAP, DEFAULT_DESIRED_GAP_M, "m", DESIRED_GAP_M.0, DESIRED_GAP_M.1, "Desired bumper-to-bumper gap"),
     real_parameter("safe_gap", vr::SAFE_GAP, 0.0, "m", 0.0, DESIRED_GAP_M.1, "Safe gap, below desired_gap: the MPC's minimum gap and the threshold of its emergency law (0: half the desired gap, as scenario files)"),
     real_parameter("horizon", vr::HORIZON, 150.0, "s", 10.0, 600.0, "Prediction and MPC horizon"),
@@ -135,10 +138,37 @@ pub static DEFINITION: ModelDefinition = ModelDefinition {
     build,
 };
 
-/// The leader predictor named by the `predictor` parameter: `auto` (the online ensemble, which
-/// also names the leader's controller) or any name of `leadpredict::predict::make`.
-pub fn make_predictor(name: &str, road: &Arc<Road>) -> Result<Box<dyn Predictor>, String> {
-    leadpredict::predict::make(name, road.clone())
+/// The leader predictor named by the `predictor` parameter (`auto`, the online ensemble, which
+/// also names the leader's controller, or any name of `leadpredict::predict::make`) with what it
+/// answers until trained (the `until_trained` parameter), as a follower made like `own` builds
+/// it (`leadpredict::predict::make_for_follower`, as SUMO and scenario files do). The prior's
+/// speeds until it has seen the leader's: `v_set`, and the preset downhill margin above it
+/// (at most `v_max`).
+pub fn make_predictor(
+    name: &str,
+    until_trained: &str,
+    road: &Arc<Road>,
+    own: &TruckParams,
+    v_set: f64,
+    v_max: f64,
+) -> Result<Box<dyn Predictor>, String> {
+    let until_trained = match until_trained {
+        "truck_prior" => UntrainedFallback::TruckPrior,
+        "constant" => UntrainedFallback::Constant,
+        other => {
+            return Err(format!(
+                "until_trained = {other:?} refused: use truck_prior or constant"
+            ))
+        }
+    };
+    let defaults = SetSpeeds::default();
+    let own_speeds = SetSpeeds {
+        v_cc: v_set,
+        v_dhsc: (v_set + defaults.v_dhsc - defaults.v_cc)
+            .min(v_max)
+            .max(v_set),
+    };
+    leadpredict::predict::make_for_follower(name, road.clone(), until_trained, own, own_speeds)
         .map_err(|e| format!("predictor = {name:?} refused: {e}"))
 }
 
@@ -210,7 +240,14 @@ fn build(values: &mut Values, ctx: &BuildContext) -> Result<Box<dyn ModelInstanc
     }
     let horizon_s = values.real(vr::HORIZON);
     let leader_length = values.real(vr::LEADER_LENGTH);
-    let predictor = make_predictor(values.string(vr::PREDICTOR), &road)?;
+    let predictor = make_predictor(
+        values.string(vr::PREDICTOR),
+        values.string(vr::UNTRAINED),
+        &road,
+        &params,
+        values.real(vr::V_SET),
+        values.real(vr::V_MAX),
+    )?;
     let drafting = (values.integer(vr::DRAFTING) == 1).then(Drafting::default);
     let follower = match values.string(vr::FOLLOWER) {
         "mpc" => {
