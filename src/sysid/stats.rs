@@ -242,7 +242,15 @@ impl Histogram {
             (lo..hi).map(|j| h[j] * w[i.abs_diff(j)]).sum()
         };
         let (mut best, mut best_c) = (first, f64::NEG_INFINITY);
-        for i in first..n {
+        // Only bins within a kernel of a count can be the mode: the rest are not visited (a
+        // truck's level speeds fill a few dozen of the 1200 bins, and this runs per sample).
+        let (Some(lo_count), Some(hi_count)) = (
+            h.iter().position(|&c| c != 0.0),
+            h.iter().rposition(|&c| c != 0.0),
+        ) else {
+            return (best, density);
+        };
+        for i in first.max(lo_count.saturating_sub(half))..n.min(hi_count + half + 1) {
             let (lo, hi) = near(i);
             if h[lo..hi].iter().all(|&c| c == 0.0) {
                 continue;
