@@ -6,6 +6,7 @@ use std::sync::{Mutex, OnceLock};
 
 use leadpredict::mpc::MpcConfig;
 use leadpredict::road::Road;
+use leadpredict_sumo::brake_rule::{self, BrakeRule, Braking};
 use leadpredict_sumo::config::{Config, TypeControl};
 use leadpredict_sumo::plugin::{RunSummary, Runner, TruckSummary, MIN_SAFE_GAP_M};
 use leadpredict_sumo::{RouteGeometry, Sumo};
@@ -303,12 +304,43 @@ fn hilly20_predictor_followers_use_less_fuel_than_constant_speed_over_three_seed
         checked_followers(file, runner.run().unwrap())
     };
     let mut savings = vec![1.0 - fuel(pred) / fuel(cs)];
+    let mut behind_mpc = vec![behind_mpc_brake_rule(pred)];
     for seed in [2, 3] {
-        let p = fuel(&seeded("hilly20_mpc_predictor.toml", seed));
+        let p = seeded("hilly20_mpc_predictor.toml", seed);
         let c = fuel(&seeded("hilly20_mpc_constant.toml", seed));
-        savings.push(1.0 - p / c);
+        savings.push(1.0 - fuel(&p) / c);
+        behind_mpc.push(behind_mpc_brake_rule(&p));
     }
     let mean = savings.iter().sum::<f64>() / savings.len() as f64;
     eprintln!("MPC followers' saving with the predictor on seeds 1-3: {savings:?}, mean {mean:.4}");
     assert!(mean > 0.0, "savings {savings:?}");
+    // Issue 12's string-stability rule behind our own MPC trucks: no follower of an MPC truck
+    // (p1_2, p2_2, p2_3; p3_1 sees a cut-in) brakes more than 1.3x its leader. With `learned`
+    // behind MPC trucks 4 of these 9 were over (up to 1.38x, `leadpredict-sumo paired`); behind
+    // the CC/LACC leaders the rule still fails on 2 of 30 over 10 seeds (README), so those are
+    // not asserted.
+    for (seed, rule) in (1..).zip(&behind_mpc) {
+        eprintln!("seed {seed}, followers of MPC trucks: {rule:?}");
+        assert!(
+            rule.checked + rule.cut_in_excepted >= 2,
+            "seed {seed}: {rule:?}"
+        );
+        assert_eq!(rule.over, 0, "seed {seed}: {rule:?}");
+    }
+}
+
+/// The brake rule over the MPC followers whose own leader is an MPC follower too (the others'
+/// leaders are not in `followers`, so the rule skips them).
+fn behind_mpc_brake_rule(followers: &[TruckSummary]) -> BrakeRule {
+    let braking: Vec<Braking> = followers
+        .iter()
+        .map(|t| Braking {
+            id: t.id.clone(),
+            mpc: true,
+            brake_energy_kj: t.brake_energy_kj,
+            cut_ins: t.cut_ins.len(),
+            main_leader: t.main_leader.clone(),
+        })
+        .collect();
+    brake_rule::check(&braking)
 }
