@@ -97,6 +97,7 @@ class MpcFollower:
         mass_kg: Optional[float] = None,
         drafting: bool = False,
         max_step_s: float = 0.1,
+        until_trained: str = "truck_prior",
     ) -> None: ...
     def command(
         self,

@@ -3,9 +3,10 @@
 
 use std::sync::Arc;
 
+use leadpredict::control::SetSpeeds;
 use leadpredict::follow::{FollowerController, FollowerInput};
 use leadpredict::mpc::{self, MpcConfig};
-use leadpredict::predict;
+use leadpredict::predict::{self, prior_fallback::UntrainedFallback};
 use leadpredict::sensor::{GpsReading, RadarReading};
 use leadpredict::vehicle::{presets, Command, Drafting, Truck, TruckParams};
 use pyo3::prelude::*;
@@ -43,9 +44,15 @@ fn config_of(config: Option<&Bound<'_, PyAny>>) -> anyhow::Result<MpcConfig> {
 
 #[pymethods]
 impl MpcFollower {
+    /// `until_trained`: what the predictor answers before it is trained, `truck_prior` (the
+    /// default, as in scenario files, SUMO and the FMU: a truck made like this one at 80 km/h,
+    /// its downhill cap 4 km/h above, at most the config's `v_max_mps`, until the leader's
+    /// level-road speed is seen) or `constant`.
     #[new]
     #[pyo3(signature = (road, config = None, predictor = "auto", truck = "vecto40t",
-                        mass_kg = None, drafting = false, max_step_s = 0.1))]
+                        mass_kg = None, drafting = false, max_step_s = 0.1,
+                        until_trained = "truck_prior"))]
+    #[allow(clippy::too_many_arguments)]
     fn new(
         road: &Road,
         config: Option<&Bound<'_, PyAny>>,
@@ -54,6 +61,7 @@ impl MpcFollower {
         mass_kg: Option<f64>,
         drafting: bool,
         max_step_s: f64,
+        until_trained: &str,
     ) -> PyResult<MpcFollower> {
         let mut config = config_of(config).map_err(py_err)?;
         let drafting = drafting.then(Drafting::default);
@@ -77,8 +85,19 @@ impl MpcFollower {
                 "max_step_s must be positive, got {max_step_s}"
             )));
         }
-        let predictor =
-            predict::make(predictor, road.inner.clone()).map_err(|e| py_err(anyhow::anyhow!(e)))?;
+        let until_trained: UntrainedFallback = until_trained
+            .parse()
+            .map_err(|e: String| py_err(anyhow::anyhow!(e)))?;
+        // As the FMU at its default v_set: the prior's speeds until it has seen the leader's.
+        let own_speeds = SetSpeeds::from_cruise(SetSpeeds::default().v_cc, config.v_max_mps);
+        let predictor = predict::make_for_follower(
+            predictor,
+            road.inner.clone(),
+            until_trained,
+            &params,
+            own_speeds,
+        )
+        .map_err(|e| py_err(anyhow::anyhow!(e)))?;
         Ok(MpcFollower {
             inner: mpc::MpcFollower::new(config, predictor, road.inner.clone(), &params),
             road: road.inner.clone(),

@@ -64,6 +64,19 @@ impl Default for SetSpeeds {
     }
 }
 
+impl SetSpeeds {
+    /// A cruise speed `v_cc` with the default downhill margin above it (4 km/h), at most
+    /// `v_max` (and never below `v_cc`): the speeds a follower that knows only its own set
+    /// and top speeds gives its truck prior (the FMU, the Python follower).
+    pub fn from_cruise(v_cc: f64, v_max: f64) -> SetSpeeds {
+        let d = SetSpeeds::default();
+        SetSpeeds {
+            v_cc,
+            v_dhsc: (v_cc + (d.v_dhsc - d.v_cc)).min(v_max).max(v_cc),
+        }
+    }
+}
+
 /// A speed controller of a target truck, called once per control step.
 pub trait TargetController: Send {
     /// The family (reactive `cc` or map-reading `lacc`): the classifier's ground truth.
@@ -150,5 +163,24 @@ pub fn make_leader(
         LeaderModel::Pi => Box::new(PiCruiseControl::new(speeds, tuning.pi)),
         LeaderModel::Eco => Box::new(EcoDpControl::new(speeds, tuning.eco)),
         LeaderModel::Human => Box::new(HumanDriver::new(speeds, tuning.human)),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::SetSpeeds;
+
+    #[test]
+    fn a_cruise_speed_gets_the_default_downhill_margin_up_to_the_top_speed() {
+        let d = SetSpeeds::default();
+        let s = SetSpeeds::from_cruise(d.v_cc, 25.0);
+        assert_eq!(s.v_cc, d.v_cc);
+        assert!((s.v_dhsc - d.v_dhsc).abs() < 1e-12, "{s:?}");
+        // At 88 km/h the 4 km/h margin would pass a 90 km/h top speed: capped there.
+        let s = SetSpeeds::from_cruise(88.0 / 3.6, 25.0);
+        assert_eq!(s.v_dhsc, 25.0);
+        // A top speed below the cruise speed never puts the cap below it.
+        let s = SetSpeeds::from_cruise(24.0, 23.0);
+        assert_eq!(s.v_dhsc, 24.0);
     }
 }

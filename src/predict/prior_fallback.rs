@@ -21,6 +21,22 @@ pub enum UntrainedFallback {
     TruckPrior,
 }
 
+impl std::str::FromStr for UntrainedFallback {
+    type Err = String;
+
+    /// The names of scenario files (`truck_prior`, `constant`), for parameters passed as text
+    /// (the FMU's `until_trained`, the Python follower's).
+    fn from_str(name: &str) -> Result<Self, String> {
+        match name {
+            "truck_prior" => Ok(UntrainedFallback::TruckPrior),
+            "constant" => Ok(UntrainedFallback::Constant),
+            other => Err(format!(
+                "until_trained = {other:?} refused: use truck_prior or constant"
+            )),
+        }
+    }
+}
+
 pub struct PriorFallback {
     inner: Box<dyn Predictor>,
     prior: Box<dyn Predictor>,
@@ -55,5 +71,21 @@ impl Predictor for PriorFallback {
     fn reset(&mut self) {
         self.inner.reset();
         self.prior.reset();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::UntrainedFallback;
+
+    #[test]
+    fn the_fallback_is_named_as_in_scenario_files_and_a_bad_name_is_refused() {
+        assert_eq!("truck_prior".parse(), Ok(UntrainedFallback::TruckPrior));
+        assert_eq!("constant".parse(), Ok(UntrainedFallback::Constant));
+        let e = "sometimes".parse::<UntrainedFallback>().unwrap_err();
+        assert!(
+            e.contains("until_trained") && e.contains("sometimes"),
+            "{e}"
+        );
     }
 }

@@ -97,18 +97,20 @@ def test_errors_carry_the_cli_messages(cli, tmp_path):
         lp.MpcFollower(lp.Road.from_csv(ROAD), {"horizon": 150})
     with pytest.raises(lp.LeadpredictError, match="mpc.horizon_s"):
         lp.MpcFollower(lp.Road.from_csv(ROAD), "horizon_s = -1")
+    with pytest.raises(lp.LeadpredictError, match='until_trained = "sometimes" refused'):
+        lp.MpcFollower(lp.Road.from_csv(ROAD), until_trained="sometimes")
 
 
-def platoon_inputs(fmus, follower, predictor):
-    """Steps a leader Truck, the LeadFollower FMU and a follower Truck plant for DURATION_S;
-    yields per step the controller's inputs and outputs."""
+def platoon_inputs(fmus, follower, predictor, **params):
+    """Steps a leader Truck, the LeadFollower FMU (with `params` set too) and a follower Truck
+    plant for DURATION_S; yields per step the controller's inputs and outputs."""
     leader = Slave(fmus["Truck"], "leader")
     ctl = Slave(fmus["LeadFollower"], "controller")
     plant = Slave(fmus["Truck"], "follower")
     leader.set(controller="lacc", s0=LEADER_S0, v0=V0)
     plant.set(controller="inputs", s0=LEADER_S0 - GAP0, v0=V0)
     ctl.set(follower=follower, predictor=predictor, v_own=V0, s_own=LEADER_S0 - GAP0,
-            radar_gap=GAP0, radar_relative_speed=0.0)
+            radar_gap=GAP0, radar_relative_speed=0.0, **params)
     for s in (leader, ctl, plant):
         s.fmu.enterInitializationMode()
         s.fmu.exitInitializationMode()
@@ -141,7 +143,9 @@ def test_predictor_is_the_cores_bitwise(fmus):
     road = lp.Road.from_csv(ROAD)
     p = lp.Predictor("switched_greybox", road)
     compared = 0
-    for t, s_own, v_own, gap, rel, fmu in platoon_inputs(fmus, "acc", "switched_greybox"):
+    # The bare predictor: the FMU's follower would answer with its truck prior until trained.
+    inputs = platoon_inputs(fmus, "acc", "switched_greybox", until_trained="constant")
+    for t, s_own, v_own, gap, rel, fmu in inputs:
         p.observe(t, s_own + gap, max(v_own + rel, 0.0))
         pred = p.predict(150.0)
         assert pred["t"][0] == t and len(pred["v"]) == 151

@@ -142,8 +142,7 @@ pub static DEFINITION: ModelDefinition = ModelDefinition {
 /// also names the leader's controller, or any name of `leadpredict::predict::make`) with what it
 /// answers until trained (the `until_trained` parameter), as a follower made like `own` builds
 /// it (`leadpredict::predict::make_for_follower`, as SUMO and scenario files do). The prior's
-/// speeds until it has seen the leader's: `v_set`, and the preset downhill margin above it
-/// (at most `v_max`).
+/// speeds until it has seen the leader's: `SetSpeeds::from_cruise(v_set, v_max)`.
 pub fn make_predictor(
     name: &str,
     until_trained: &str,
@@ -152,22 +151,8 @@ pub fn make_predictor(
     v_set: f64,
     v_max: f64,
 ) -> Result<Box<dyn Predictor>, String> {
-    let until_trained = match until_trained {
-        "truck_prior" => UntrainedFallback::TruckPrior,
-        "constant" => UntrainedFallback::Constant,
-        other => {
-            return Err(format!(
-                "until_trained = {other:?} refused: use truck_prior or constant"
-            ))
-        }
-    };
-    let defaults = SetSpeeds::default();
-    let own_speeds = SetSpeeds {
-        v_cc: v_set,
-        v_dhsc: (v_set + defaults.v_dhsc - defaults.v_cc)
-            .min(v_max)
-            .max(v_set),
-    };
+    let until_trained: UntrainedFallback = until_trained.parse()?;
+    let own_speeds = SetSpeeds::from_cruise(v_set, v_max);
     leadpredict::predict::make_for_follower(name, road.clone(), until_trained, own, own_speeds)
         .map_err(|e| format!("predictor = {name:?} refused: {e}"))
 }
