@@ -10,15 +10,13 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
-use leadpredict::control::{ControllerKind, SetSpeeds};
+use leadpredict::control::ControllerKind;
 use leadpredict::evaluate::LeaderLog;
-use leadpredict::generalization::WITH_PRIOR;
-use leadpredict::predict::prior_fallback::UntrainedFallback;
-use leadpredict::predict::{self, Horizon, Observation, Predictor};
+use leadpredict::generalization;
+use leadpredict::predict::{Horizon, Observation, Predictor};
 use leadpredict::road::Road;
 use leadpredict::study::{default_leader, long_haul_road};
 use leadpredict::sysid::stats;
-use leadpredict::vehicle::presets;
 
 const TRAIN: usize = 1200;
 
@@ -34,17 +32,7 @@ fn obs(log: &LeaderLog, i: usize) -> Observation {
 /// mix (SUMO and scenario files build `auto` so); its look-ahead model's re-simulations (every
 /// 10 s or on drift) land in some steps, like refits.
 fn trained(name: &str, road: &Arc<Road>, log: &LeaderLog) -> Box<dyn Predictor> {
-    let mut p = match name.strip_suffix(WITH_PRIOR) {
-        Some(base) => predict::make_for_follower(
-            base,
-            road.clone(),
-            UntrainedFallback::TruckPrior,
-            &presets::vecto40t(),
-            SetSpeeds::default(),
-        ),
-        None => predict::make(name, road.clone()),
-    }
-    .unwrap();
+    let mut p = generalization::make_predictor(name, road.clone()).unwrap();
     for i in 0..TRAIN {
         p.observe(&obs(log, i));
     }

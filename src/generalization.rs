@@ -184,19 +184,23 @@ impl Case {
     }
 }
 
-fn score_case(case: &Case, name: &str, train_until: f64) -> anyhow::Result<CaseScore> {
-    // `NAME+prior`: NAME as a follower of our 40 t truck at the default set speeds builds it.
-    let mut p = match name.strip_suffix(WITH_PRIOR) {
+/// The predictor `name` as the study scores it: a name of [`predict::make`], or `NAME+prior`
+/// ([`WITH_PRIOR`]): NAME as a follower of our 40 t truck at the default set speeds builds it.
+pub fn make_predictor(name: &str, road: Arc<Road>) -> Result<Box<dyn predict::Predictor>, String> {
+    match name.strip_suffix(WITH_PRIOR) {
         Some(base) => predict::make_for_follower(
             base,
-            case.road.clone(),
+            road,
             UntrainedFallback::TruckPrior,
             &presets::vecto40t(),
             SetSpeeds::default(),
         ),
-        None => predict::make(name, case.road.clone()),
+        None => predict::make(name, road),
     }
-    .map_err(|e| anyhow::anyhow!(e))?;
+}
+
+fn score_case(case: &Case, name: &str, train_until: f64) -> anyhow::Result<CaseScore> {
+    let mut p = make_predictor(name, case.road.clone()).map_err(|e| anyhow::anyhow!(e))?;
     let train_until = case.train_until(train_until);
     let r = evaluate_log(&case.log, p.as_mut(), train_until, 150.0)
         .map_err(|e| e.context(format!("{} case {}", case.source, case.case)))?;

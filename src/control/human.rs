@@ -131,7 +131,7 @@ impl TargetController for HumanDriver {
         let full = truck.k_e() * truck.max_torque();
         if self.pedal_i.is_nan() {
             // Start holding the pedal that keeps the current speed on the current grade.
-            let need = truck.params.resistance(truck.v, road.angle(truck.s));
+            let need = truck.params.resistance_on(truck.v, road.slope(truck.s));
             self.pedal_i = (need / full).clamp(0.0, 1.0);
             self.pedal = self.pedal_i;
         }

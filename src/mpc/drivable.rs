@@ -50,7 +50,7 @@ pub(super) fn cap_to_truck_reach(
         let h = traj.t[k] - traj.t[k - 1];
         let gear = params.shift.initial_gear(params, reach);
         let accel = (params.max_traction_force(reach)
-            - params.resistance(reach, road.angle(s[k - 1])))
+            - params.resistance_on(reach, road.slope(s[k - 1])))
             / params.m_tot(gear);
         reach = (reach + h * accel).max(0.0);
         let cap = reach + REACH_MARGIN_MPS;

@@ -108,7 +108,7 @@ impl MpcFollower {
             // Own truck over the latency under the force applied meanwhile (Euler on speed,
             // trapezoid on position, as the QP's own dynamics).
             let p = &truck.params;
-            let a = (u_now_n - p.resistance(v0, self.road.angle(s0))) / p.m_tot(gear);
+            let a = (u_now_n - p.resistance_on(v0, self.road.slope(s0))) / p.m_tot(gear);
             let v1 = (v0 + a * latency_s).max(0.0);
             s0 += 0.5 * (v0 + v1) * latency_s;
             v0 = v1;

@@ -233,8 +233,8 @@ impl MpcFollower {
         let p = &self.leader_model;
         let gear = p.shift.initial_gear(p, v);
         let drag = (-p.k_e(gear) * p.coast_torque(v, gear)).max(0.0);
-        let alpha = self.road.angle(s + self.config.leader_length_m);
-        let a_coast = -(p.resistance(v, alpha) + drag) / p.m_tot(gear);
+        let slope = self.road.slope(s + self.config.leader_length_m);
+        let a_coast = -(p.resistance_on(v, slope) + drag) / p.m_tot(gear);
         let a = a_coast.min(-self.config.robust_min_decel_mps2);
         let v_next = (v + a * dt).max(0.0);
         (s + 0.5 * (v + v_next) * dt, v_next)
@@ -302,8 +302,8 @@ impl MpcFollower {
             None if self.last_gap_m.is_nan() => 0.0,
             None => -c.lost_target_decel_mps2,
         };
-        let alpha = road.angle(input.gps.position_m);
-        let force = truck.params.m_tot(truck.gear) * a_des + truck.params.resistance(v, alpha);
+        let slope = road.slope(input.gps.position_m);
+        let force = truck.params.m_tot(truck.gear) * a_des + truck.params.resistance_on(v, slope);
         truck.command_for_force(force)
     }
 }

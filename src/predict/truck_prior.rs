@@ -191,13 +191,16 @@ impl SpeedEstimates {
     }
 
     /// Cruise speed and downhill cap [m/s].
-    fn set_speeds(&self) -> (f64, f64) {
+    fn set_speeds(&self) -> SetSpeeds {
         let (v_cc, cap) = match self.level_mode {
             Some(v_cc) => (v_cc, v_cc + DHSC_OFFSET_MPS),
             None => (self.own.v_cc, self.own.v_dhsc),
         };
         let cap = cap.max(self.max_smoothed).min(SPEED_LIMITER_MPS);
-        (v_cc, cap.max(v_cc))
+        SetSpeeds {
+            v_cc,
+            v_dhsc: cap.max(v_cc),
+        }
     }
 }
 
@@ -323,7 +326,10 @@ impl TruckPrior {
 
     /// The CC + DHSC model's prediction, whatever the self-check says.
     fn cc_prediction(&self, now: &Observation, horizon: &Horizon) -> Trajectory {
-        let (v_cc, v_cap) = self.speeds.set_speeds();
+        let SetSpeeds {
+            v_cc,
+            v_dhsc: v_cap,
+        } = self.speeds.set_speeds();
         let n = horizon.points();
         let dt = horizon.dt;
         let mut v = Vec::with_capacity(n);
@@ -344,11 +350,7 @@ impl TruckPrior {
     /// follower's make under our LACC with the estimated speeds, simulated from the speed now
     /// (its mode decided afresh, as the controller's first re-plan does).
     fn simulate_lookahead(&self, now: &Observation, length_s: f64) -> LookaheadRun {
-        let (v_cc, v_cap) = self.speeds.set_speeds();
-        let speeds = SetSpeeds {
-            v_cc,
-            v_dhsc: v_cap,
-        };
+        let speeds = self.speeds.set_speeds();
         let mut controller = self.lookahead_controller.clone();
         controller.speeds = speeds;
         let mut truck = Truck::new(self.forces.params.clone(), now.s, now.v);
@@ -394,11 +396,11 @@ impl TruckPrior {
         let Some((cached, t_at, offset)) = self.on_cached_run(now) else {
             return true;
         };
-        let (v_cc, v_cap) = self.speeds.set_speeds();
+        let now_speeds = self.speeds.set_speeds();
         t_at - cached.run.t[0] >= LOOKAHEAD_REFRESH_S
             || offset.abs() > LOOKAHEAD_DRIFT_MPS
-            || (cached.speeds.v_cc - v_cc).abs() > LOOKAHEAD_SPEEDS_TOLERANCE_MPS
-            || (cached.speeds.v_dhsc - v_cap).abs() > LOOKAHEAD_SPEEDS_TOLERANCE_MPS
+            || (cached.speeds.v_cc - now_speeds.v_cc).abs() > LOOKAHEAD_SPEEDS_TOLERANCE_MPS
+            || (cached.speeds.v_dhsc - now_speeds.v_dhsc).abs() > LOOKAHEAD_SPEEDS_TOLERANCE_MPS
     }
 
     /// The look-ahead model's prediction: the cached run from where the leader is on it, with

@@ -48,6 +48,14 @@ class Instance:
         self.fmu.enterInitializationMode()
         self.fmu.exitInitializationMode()
 
+    def initialization_error(self):
+        """Initializes expecting fmi2Error; returns what was logged."""
+        self.fmu.enterInitializationMode()
+        with pytest.raises(FMICallException) as err:
+            self.fmu.exitInitializationMode()
+        assert err.value.status == FMI2_ERROR
+        return "\n".join(self.messages)
+
     def real(self, name):
         return self.fmu.getReal([self.vr[name]])[0]
 
@@ -72,11 +80,7 @@ def test_truck_drives_on_the_grade_table(fmus):
 def test_a_bad_entry_fails_initialization_and_is_named(fmus, model):
     inst = Instance(fmus[model], "bad-table")
     inst.set(road_grade_table="0,0; 500,abc; 900,0.01")
-    inst.fmu.enterInitializationMode()
-    with pytest.raises(FMICallException) as err:
-        inst.fmu.exitInitializationMode()
-    assert err.value.status == FMI2_ERROR
-    logged = "\n".join(inst.messages)
+    logged = inst.initialization_error()
     assert "road_grade_table entry 2" in logged and "500,abc" in logged, logged
     inst.close()
 

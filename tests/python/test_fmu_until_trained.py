@@ -4,9 +4,8 @@ like the follower at the follower's set speed; `constant` holds the leader's spe
 fails the initialization with fmi2Error and a logged message naming the parameter."""
 
 import pytest
-from fmpy.fmi1 import FMICallException
 
-from test_fmu_road_table import FMI2_ERROR, Instance
+from test_fmu_road_table import Instance
 
 V_SET = 80.0 / 3.6
 V_LEADER = 20.0
@@ -43,9 +42,6 @@ def test_the_truck_prior_returns_a_slow_leader_towards_the_set_speed(fmus):
 def test_a_bad_until_trained_fails_initialization_and_is_named(fmus):
     inst = Instance(fmus["LeadFollower"], "bad-until")
     inst.set(until_trained="sometimes")
-    inst.fmu.enterInitializationMode()
-    with pytest.raises(FMICallException) as err:
-        inst.fmu.exitInitializationMode()
-    assert err.value.status == FMI2_ERROR
-    logged = "\n".join(inst.messages)
+    logged = inst.initialization_error()
     assert "until_trained" in logged and "sometimes" in logged, logged
+    inst.close()

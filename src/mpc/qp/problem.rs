@@ -295,7 +295,7 @@ impl MpcQp {
             // a climb is stable, so the coarse 3 s steps settle on it rather than overshoot).
             let h = g.h[k];
             let gear = p.shift.initial_gear(p, v_reach);
-            let accel = (p.max_traction_force(v_reach) - p.resistance(v_reach, road.angle(s)))
+            let accel = (p.max_traction_force(v_reach) - p.resistance_on(v_reach, road.slope(s)))
                 / p.m_tot(gear);
             let next = (v_reach + h * accel).max(0.0);
             s += 0.5 * h * (v_reach + next);
