@@ -213,6 +213,19 @@ impl Histogram {
         self.lo + pos * self.bin
     }
 
+    /// Count of the bins whose centres are within `half_width` of `x`.
+    pub fn count_within(&self, x: f64, half_width: f64) -> f64 {
+        let lo = ((x - half_width - self.lo) / self.bin - 0.5)
+            .ceil()
+            .max(0.0) as usize;
+        let hi = ((x + half_width - self.lo) / self.bin - 0.5).floor();
+        if hi < 0.0 {
+            return 0.0;
+        }
+        let hi = (hi as usize).min(self.counts.len().saturating_sub(1));
+        self.counts.get(lo..=hi).map_or(0.0, |c| c.iter().sum())
+    }
+
     /// The first bin at which the cumulative count reaches `q` of the total (the last bin when
     /// it never does).
     pub fn quantile_bin(&self, q: f64) -> usize {
@@ -389,6 +402,13 @@ mod tests {
         assert_eq!(h.quantile_bin(1.0), 3);
         assert_eq!(h.bin_of(1.2), 2);
         assert_eq!(h.value_at(2.5), 1.25);
+        // Bin centres 0.25 and 0.75 lie within 0.3 of 0.5, 1.25 does not; all four within 0.8
+        // of 1.0; windows off the bins count nothing.
+        assert_eq!(h.count_within(0.5, 0.3), 3.0);
+        assert_eq!(h.count_within(1.0, 0.8), 4.0);
+        assert_eq!(h.count_within(0.0, 0.3), 2.0);
+        assert_eq!(h.count_within(-1.0, 0.3), 0.0);
+        assert_eq!(h.count_within(5.0, 0.3), 0.0);
     }
 
     #[test]
