@@ -51,15 +51,21 @@ const DHSC_OFFSET_MPS: f64 = 4.0 / 3.6;
 const RECOVERY_TIME_S: f64 = 30.0;
 /// No truck is predicted faster than the EU speed limiter of heavy trucks (90 km/h) [m/s].
 const SPEED_LIMITER_MPS: f64 = 25.0;
-/// Level-road samples near their mode needed before it replaces the follower's own cruise
-/// speed (half a minute at 1 s: the mode's error is then about the radar noise over sqrt(30)).
+/// Level-road samples needed before they replace the follower's own cruise speed (half a minute
+/// at 1 s: the mode's error is then about the radar noise over sqrt(30)), and samples near
+/// their mode needed before the mode is the cruise speed.
 const MIN_LEVEL_SAMPLES: f64 = 30.0;
 /// "Near the mode": within this of it [m/s], twice the radar's speed noise. A cruise speed is a
-/// plateau the leader dwells on; 30 level samples spread over transients are not one. Why: an
-/// LACC leader speeding up before a climb and rolling out of dips gave 30 level samples
-/// between 18.7 and 23.4 m/s in its first 200 s whose mode, 23.0 m/s, became its cruise speed
-/// (set 22.2; hilly20 seed 1, p2_0): the prior then expected it to pull away where it coasted,
-/// and its follower braked at the robust gap bound (290-330 s).
+/// plateau the leader dwells on; level samples spread over transients are not one, and until
+/// one shows, their median stands in. Why: an LACC leader speeding up before a climb and
+/// rolling out of dips gave 30 level samples between 18.7 and 23.4 m/s in its first 200 s
+/// whose mode, 23.0 m/s, became its cruise speed (set 22.2, median 22.5; hilly20 seed 1,
+/// p2_0): the prior then expected it to pull away where it coasted, and its follower braked at
+/// the robust gap bound (290-330 s). Why not the own cruise speed until a plateau: right when
+/// the leaders drive at the followers' 80 km/h, but with leaders at 75 km/h (`scripts/
+/// set-speed-variant.sh DIR 75`, seeds 1-3) the saving fell from 3.37 % to 2.45 %; with the
+/// median 3.42 % (80 km/h: 3.96 / 4.30 / 4.03 %, 85 km/h: 2.30 / 2.53 / 2.49 %: the 30-sample
+/// mode / own speed / median).
 const LEVEL_PLATEAU_MPS: f64 = 0.25;
 /// Histogram bin [m/s] and kernel std [m/s] of the cruise-speed mode: well below the radar's
 /// 0.125 m/s noise and about it.
@@ -174,7 +180,8 @@ fn cc_dhsc_step(forces: &Forces, v: f64, slope: Slope, dt: f64, v_cc: f64, v_cap
 struct SpeedEstimates {
     own: SetSpeeds,
     level: Histogram,
-    /// The level-road speeds' kernel mode once enough of them are near it, kept up to date by
+    /// The level-road speeds' kernel mode once enough of them are near it (their median before),
+    /// kept up to date by
     /// [`SpeedEstimates::add_level`] (every prediction asks for it).
     level_mode: Option<f64>,
     max_smoothed: f64,
@@ -196,9 +203,14 @@ impl SpeedEstimates {
             return;
         }
         let mode = self.level.kernel_mode(MODE_STD, 0);
-        if self.level.count_within(mode, LEVEL_PLATEAU_MPS) >= MIN_LEVEL_SAMPLES {
-            self.level_mode = Some(mode);
-        }
+        self.level_mode = Some(
+            if self.level.count_within(mode, LEVEL_PLATEAU_MPS) >= MIN_LEVEL_SAMPLES {
+                mode
+            } else {
+                self.level
+                    .value_at(self.level.quantile_bin(0.5) as f64 + 0.5)
+            },
+        );
     }
 
     /// Cruise speed and downhill cap [m/s].
@@ -561,7 +573,8 @@ mod tests {
     use super::*;
 
     /// The first 31 level-road speeds of hilly20 seed 1's LACC leader (p2_0, set 22.22 m/s, 1 s
-    /// samples from 58 s): a speed-up before a climb and two dips, no cruise.
+    /// samples from 58 s): a speed-up before a climb and two dips, no cruise. Sorted, the 16th
+    /// is 22.51.
     const LACC_LEVEL_SPEEDS: [f64; 31] = [
         22.24, 22.19, 22.11, 22.53, 22.51, 22.48, 22.42, 22.37, 22.29, 22.22, 22.19, 22.18, 22.42,
         22.68, 22.94, 23.08, 23.02, 22.94, 22.87, 22.95, 22.99, 23.01, 22.93, 22.81, 22.66, 18.69,
@@ -569,17 +582,22 @@ mod tests {
     ];
 
     #[test]
-    fn level_speeds_without_a_plateau_keep_the_own_cruise_speed() {
+    fn level_speeds_without_a_plateau_give_their_median() {
         let own = SetSpeeds::default();
         let mut e = SpeedEstimates::new(own);
-        for v in LACC_LEVEL_SPEEDS {
+        for (k, v) in LACC_LEVEL_SPEEDS.into_iter().enumerate() {
             e.add_level(v);
+            if k + 1 < 30 {
+                assert_eq!(e.set_speeds().v_cc, own.v_cc, "after {} samples", k + 1);
+            }
         }
         assert_eq!(e.level.total(), 31.0);
         // Their mode is near 23.0 m/s, 0.8 above the set speed; too few samples are near it.
         let mode = e.level.kernel_mode(MODE_STD, 0);
         assert!((mode - 23.0).abs() < 0.15, "{mode}");
-        assert_eq!(e.set_speeds().v_cc, own.v_cc);
+        // The median's bin [22.50, 22.55), by its centre.
+        let v_cc = e.set_speeds().v_cc;
+        assert!((v_cc - 22.525).abs() < 1e-9, "{v_cc}");
     }
 
     #[test]
@@ -594,7 +612,9 @@ mod tests {
         let cruise = 88.0 / 3.6;
         for k in 0..29 {
             e.add_level(cruise + [0.125, -0.125, 0.0][k % 3]);
-            assert_eq!(e.set_speeds().v_cc, own.v_cc, "after {} samples", k + 1);
+            // Until then the median, still among the transients' speeds.
+            let v_cc = e.set_speeds().v_cc;
+            assert!(v_cc < 23.5, "after {} samples: {v_cc}", k + 1);
         }
         e.add_level(cruise);
         let v_cc = e.set_speeds().v_cc;
