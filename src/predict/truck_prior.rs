@@ -180,10 +180,10 @@ fn cc_dhsc_step(forces: &Forces, v: f64, slope: Slope, dt: f64, v_cc: f64, v_cap
 struct SpeedEstimates {
     own: SetSpeeds,
     level: Histogram,
-    /// The level-road speeds' kernel mode once enough of them are near it (their median before),
-    /// kept up to date by
+    /// The cruise speed the level-road speeds give once there are enough of them: their kernel
+    /// mode once enough lie near it, their median before. Kept up to date by
     /// [`SpeedEstimates::add_level`] (every prediction asks for it).
-    level_mode: Option<f64>,
+    level_cruise: Option<f64>,
     max_smoothed: f64,
 }
 
@@ -192,7 +192,7 @@ impl SpeedEstimates {
         SpeedEstimates {
             own,
             level: Histogram::new(0.0, HIST_BIN, (TABLE_MAX_V * 2.0 / HIST_BIN) as usize),
-            level_mode: None,
+            level_cruise: None,
             max_smoothed: 0.0,
         }
     }
@@ -203,7 +203,7 @@ impl SpeedEstimates {
             return;
         }
         let mode = self.level.kernel_mode(MODE_STD, 0);
-        self.level_mode = Some(
+        self.level_cruise = Some(
             if self.level.count_within(mode, LEVEL_PLATEAU_MPS) >= MIN_LEVEL_SAMPLES {
                 mode
             } else {
@@ -215,7 +215,7 @@ impl SpeedEstimates {
 
     /// Cruise speed and downhill cap [m/s].
     fn set_speeds(&self) -> SetSpeeds {
-        let (v_cc, cap) = match self.level_mode {
+        let (v_cc, cap) = match self.level_cruise {
             Some(v_cc) => (v_cc, v_cc + DHSC_OFFSET_MPS),
             None => (self.own.v_cc, self.own.v_dhsc),
         };
