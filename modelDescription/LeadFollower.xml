@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="LeadFollower" guid="{4afc70da-bd4a-56a4-88c4-a1a7ae6f96f4}" description="Fuel-saving follower of a preceding truck: leader speed predictor plus MPC (or constant-gap ACC), from own GPS and radar to engine torque and brake demand" author="leadpredict contributors" version="0.1.0" license="MIT OR Apache-2.0" generationTool="leadpredict-fmu 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="LeadFollower" guid="{cc9c1dc0-1da8-5b57-957c-83d575fc7bea}" description="Fuel-saving follower of a preceding truck: leader speed predictor plus MPC (or constant-gap ACC), from own GPS and radar to engine torque and brake demand" author="leadpredict contributors" version="0.1.0" license="MIT OR Apache-2.0" generationTool="leadpredict-fmu 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="LeadFollower" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="false" canSerializeFMUstate="false" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="1"><BaseUnit/></Unit>
@@ -45,7 +45,7 @@
       <String start="auto"/>
     </ScalarVariable>
     <!-- index 7 -->
-    <ScalarVariable name="until_trained" valueReference="17" description="What the predictor answers until it is trained: truck_prior (a truck made like this one, at v_set until the leader&apos;s level-road speed is seen, under cruise control with downhill speed control or under look-ahead cruise control, whichever has predicted better; for auto and ensemble also a candidate of their mix) or constant (constant speed, the thesis&apos; fallback)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="until_trained" valueReference="17" description="What the predictor answers until it is trained: truck_prior (a truck made like this one, at v_set until 30 level-road speeds of the leader are seen, then at their median until they make a plateau and at the plateau after, under cruise control with downhill speed control or under look-ahead cruise control, whichever has predicted better; for auto and ensemble also a candidate of their mix) or constant (constant speed, the thesis&apos; fallback)" causality="parameter" variability="fixed" initial="exact">
       <String start="truck_prior"/>
     </ScalarVariable>
     <!-- index 8 -->
