@@ -6,6 +6,8 @@
 #   ZOO_ROADS = long_haul (default)         a regular expression on the road file names, e.g.
 #               'long_haul|hilly' (the regional road is 26 km: shorter than the 1200 s training)
 #   ZOO_MPC   = TOML lines for an `[mpc]` table, e.g. 'band_fallback = false'
+#   ZOO_COMPARE = TOML lines for a `[compare]` table, e.g. 'perfect_reach_s = 30' (the perfect
+#               column is then an oracle that knows the leader only that far ahead)
 # Writes the zoo (leadpredict zoo), one scenario per (leader, predictor) built from
 # scenarios/long_haul_lacc.toml with `[leader] log = ...` and the log's road, and prints the
 # whole-trip fuel of constant / predictor / perfect, the savings against constant, the fraction
@@ -40,6 +42,7 @@ for row in "${rows[@]}"; do
           -e "s#^predictor = .*#predictor = \"$p\"#" \
           -e "s#^name = .*#name = \"$name\"#" scenarios/long_haul_lacc.toml
       if [ -n "${ZOO_MPC:-}" ]; then printf '\n[mpc]\n%s\n' "$ZOO_MPC"; fi
+      if [ -n "${ZOO_COMPARE:-}" ]; then printf '\n[compare]\n%s\n' "$ZOO_COMPARE"; fi
     } > "$out/$name.toml"
     if ! "$bin" compare "$out/$name.toml" --out "$out/$name" > "$out/$name.txt" 2>&1; then
       printf '%-40s %-9s %s\n' "${log%.csv}" "$p" "$(head -1 "$out/$name.txt")"

@@ -328,7 +328,13 @@ pub fn follower_for(
     let predictor: Box<dyn Predictor> = match mode {
         Mode::Constant => Box::new(ConstantSpeed::new()),
         Mode::Predictor => sc.predictor(road)?,
-        Mode::Perfect => Box::new(PerfectInformation::new(Arc::new(leader.truth()))),
+        Mode::Perfect => {
+            let perfect = PerfectInformation::new(Arc::new(leader.truth()));
+            Box::new(match sc.raw.compare.perfect_reach_s {
+                Some(reach) => perfect.with_reach(reach),
+                None => perfect,
+            })
+        }
     };
     let train_until_s = sc.raw.compare.train_until_s;
     let predictor: Box<dyn Predictor> = if train_until_s > 0.0 {

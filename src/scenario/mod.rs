@@ -240,12 +240,17 @@ pub struct CompareSection {
     /// trains on what the follower observes; the modes differ only after it (thesis 5.3.9: the
     /// predictor is tested from a trained state; 0 lets the predictor drive from the start) [s].
     pub train_until_s: f64,
+    /// How far ahead perfect information knows the leader [s]; beyond it the leader is taken to
+    /// hold the speed it has there (none: the whole horizon). An oracle of a given reach: the
+    /// saving it keeps tells how far ahead a predictor must be right for the fuel.
+    pub perfect_reach_s: Option<f64>,
 }
 
 impl Default for CompareSection {
     fn default() -> Self {
         CompareSection {
             train_until_s: 1200.0,
+            perfect_reach_s: None,
         }
     }
 }
@@ -576,6 +581,9 @@ fn validate(raw: &ScenarioFile, road: &Road) -> Result<(), FieldError> {
         })?;
     }
     check::non_negative("compare.train_until_s", raw.compare.train_until_s)?;
+    if let Some(reach) = raw.compare.perfect_reach_s {
+        check::non_negative("compare.perfect_reach_s", reach)?;
+    }
     raw.sensor.validate().map_err(|e| e.within("sensor"))?;
     let name = &raw.follower.predictor;
     check::ensure(
