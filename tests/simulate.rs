@@ -123,7 +123,10 @@ fn bad_scenario_names_the_field_and_writes_nothing() {
         ("[mpc]\ndt_s = -1\n", "mpc.dt_s"),
         ("[sim]\ndistance_m = 200000\n", "sim.distance_m"),
         ("[sim]\nmu = 2.0\n", "sim.mu"),
-        ("[compare]\nperfect_reach_s = -5\n", "compare.perfect_reach_s"),
+        (
+            "[compare]\nperfect_reach_s = -5\n",
+            "compare.perfect_reach_s",
+        ),
         (
             "[sensor]\ndropouts = [[10, -1]]\n",
             "sensor.dropouts[0] duration",
