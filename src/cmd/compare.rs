@@ -229,6 +229,9 @@ pub struct CompareReport {
     /// Until then every mode drives with constant-speed predictions and the predictor trains
     /// (thesis 5.3.9: tested from a trained state) [s].
     pub train_until_s: f64,
+    /// How far ahead the perfect-information mode knew the leader (`[compare] perfect_reach_s`;
+    /// none: the whole horizon) [s].
+    pub perfect_reach_s: Option<f64>,
     pub modes: Vec<ModeResult>,
     /// (fuel_constant - fuel_predictor) / (fuel_constant - fuel_perfect). The modes drive alike
     /// until `train_until_s`, so whole-trip and test-period fuel give the same differences.
@@ -294,6 +297,12 @@ impl CompareReport {
                 "all modes drive with constant-speed predictions for the first {:.0} s while the \
                  predictor trains (thesis 5.3.9); \"test saving\" is over the rest of the trip",
                 self.train_until_s
+            );
+        }
+        if let Some(reach) = self.perfect_reach_s {
+            println!(
+                "\"perfect\" knows the leader only {reach:.0} s ahead and holds its speed there after \
+                 ([compare] perfect_reach_s)"
             );
         }
         println!(
@@ -459,6 +468,7 @@ pub fn compare_with_progress(
         follower_mass_kg: sc.follower_params.mass_kg,
         leader_mass_kg: sc.leader_params.mass_kg,
         train_until_s: sc.raw.compare.train_until_s,
+        perfect_reach_s: sc.raw.compare.perfect_reach_s,
         modes,
         savings_fraction_of_perfect: (base - pred) / (base - perfect),
     };
