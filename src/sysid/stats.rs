@@ -154,12 +154,18 @@ where
 }
 
 /// Counts in bins of width `bin` from `lo`: `counts[i]` holds values in
-/// `[lo + i bin, lo + (i + 1) bin)`.
+/// `[lo + i bin, lo + (i + 1) bin)`. Its total and the span of the counted bins are kept as
+/// values are added, so the predictors, which ask for them at every level-road sample, do not
+/// scan the 1200 bins of a speed histogram for them (the counts are whole numbers: the running
+/// total equals the sum exactly).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Histogram {
     pub lo: f64,
     pub bin: f64,
-    pub counts: Vec<f64>,
+    counts: Vec<f64>,
+    total: f64,
+    /// First and last bin with a count.
+    counted: Option<(usize, usize)>,
 }
 
 impl Histogram {
@@ -169,7 +175,14 @@ impl Histogram {
             lo,
             bin,
             counts: vec![0.0; n],
+            total: 0.0,
+            counted: None,
         }
+    }
+
+    /// The counts per bin.
+    pub fn counts(&self) -> &[f64] {
+        &self.counts
     }
 
     /// The histogram of `values` from their minimum to their maximum; None when they are empty,
@@ -195,12 +208,18 @@ impl Histogram {
     pub fn add(&mut self, x: f64) {
         let bin = ((x - self.lo) / self.bin).floor();
         if bin >= 0.0 && (bin as usize) < self.counts.len() {
-            self.counts[bin as usize] += 1.0;
+            let i = bin as usize;
+            self.counts[i] += 1.0;
+            self.total += 1.0;
+            self.counted = Some(match self.counted {
+                Some((lo, hi)) => (lo.min(i), hi.max(i)),
+                None => (i, i),
+            });
         }
     }
 
     pub fn total(&self) -> f64 {
-        self.counts.iter().sum()
+        self.total
     }
 
     /// The bin holding `x` (clamped to 0 below `lo`, unbounded above).
@@ -229,11 +248,17 @@ impl Histogram {
     /// The first bin at which the cumulative count reaches `q` of the total (the last bin when
     /// it never does).
     pub fn quantile_bin(&self, q: f64) -> usize {
-        let total = self.total();
+        let target = q * self.total;
+        // Empty bins add nothing: the scan may start at the first count (bin 0 answers a
+        // target of zero, as the scan from bin 0 would).
+        let first = match self.counted {
+            Some((lo, _)) if target > 0.0 => lo,
+            _ => 0,
+        };
         let mut acc = 0.0;
-        for (i, &c) in self.counts.iter().enumerate() {
+        for (i, &c) in self.counts.iter().enumerate().skip(first) {
             acc += c;
-            if acc >= q * total {
+            if acc >= target {
                 return i;
             }
         }
@@ -257,10 +282,7 @@ impl Histogram {
         let (mut best, mut best_c) = (first, f64::NEG_INFINITY);
         // Only bins within a kernel of a count can be the mode: the rest are not visited (a
         // truck's level speeds fill a few dozen of the 1200 bins, and this runs per sample).
-        let (Some(lo_count), Some(hi_count)) = (
-            h.iter().position(|&c| c != 0.0),
-            h.iter().rposition(|&c| c != 0.0),
-        ) else {
+        let Some((lo_count, hi_count)) = self.counted else {
             return (best, density);
         };
         for i in first.max(lo_count.saturating_sub(half))..n.min(hi_count + half + 1) {
@@ -386,6 +408,34 @@ mod tests {
         let flat = LsLine::fit([(1.0, 2.0), (1.0, 4.0)]).unwrap();
         assert_eq!((flat.slope(), flat.at(7.0)), (None, 3.0));
         assert_eq!(LsLine::fit(std::iter::empty()), None);
+    }
+
+    #[test]
+    fn the_running_total_and_span_are_those_of_the_counts() {
+        let mut h = Histogram::new(10.0, 0.5, 40);
+        assert_eq!((h.total(), h.quantile_bin(0.5), h.counted), (0.0, 0, None));
+        // Values inside and outside the bins, in no order.
+        for k in 0..500 {
+            h.add(5.0 + ((k * 37) % 211) as f64 * 0.13);
+        }
+        let sum: f64 = h.counts().iter().sum();
+        assert_eq!(h.total(), sum);
+        let first = h.counts().iter().position(|&c| c > 0.0).unwrap();
+        let last = h.counts().iter().rposition(|&c| c > 0.0).unwrap();
+        assert_eq!(h.counted, Some((first, last)));
+        // The quantile scan from the first count gives the scan from bin 0.
+        for q in [0.0, 0.01, 0.25, 0.5, 0.9, 1.0] {
+            let mut acc = 0.0;
+            let naive = h
+                .counts()
+                .iter()
+                .position(|&c| {
+                    acc += c;
+                    acc >= q * sum
+                })
+                .unwrap_or(h.counts().len() - 1);
+            assert_eq!(h.quantile_bin(q), naive, "q = {q}");
+        }
     }
 
     #[test]

@@ -239,7 +239,7 @@ impl SwitchedGreybox {
 
         // v_DHSC: a local maximum in the top 10 % of all speeds, else the highest speed seen.
         let all = &self.speed_histogram;
-        let h = &all.counts;
+        let h = all.counts();
         let smooth: Vec<f64> = moving_average(h, half);
         let p90 = all.quantile_bin(0.9);
         let top = h.iter().rposition(|&c| c > 0.0).unwrap_or(p90);
