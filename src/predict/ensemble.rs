@@ -23,7 +23,7 @@
 use super::auto::ControllerChecks;
 use super::switched_greybox::self_check::DuePoints;
 use super::{
-    interp, Estimates, Horizon, LearnedMap, Observation, Predictor, RoadMap, SwitchedArx,
+    Estimates, Horizon, InterpCursor, LearnedMap, Observation, Predictor, RoadMap, SwitchedArx,
     SwitchedGreybox, Trajectory,
 };
 use crate::control::ControllerKind;
@@ -215,12 +215,14 @@ fn mix_by_position(
     dt: f64,
 ) -> Trajectory {
     let n = weights.len();
-    let mixed_at = |k: usize, s: f64| {
+    let mut cursors = [InterpCursor::default(); N];
+    let mut mixed_at = |k: usize, s: f64| {
         (0..N)
             .filter_map(|c| {
+                let cursor = &mut cursors[c];
                 runs[c]
                     .as_ref()
-                    .map(|r| weights[k][c] * interp(&r.s, &r.v, s))
+                    .map(|r| weights[k][c] * cursor.at(&r.s, &r.v, s))
             })
             .sum::<f64>()
             .max(0.0)

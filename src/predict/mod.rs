@@ -138,6 +138,7 @@ impl Trajectory {
     }
 }
 
+/// Linear interpolation of `y(x)` at `at` (`x` sorted), held at the ends.
 pub(crate) fn interp(x: &[f64], y: &[f64], at: f64) -> f64 {
     if x.is_empty() {
         return f64::NAN;
@@ -151,6 +152,40 @@ pub(crate) fn interp(x: &[f64], y: &[f64], at: f64) -> f64 {
     let i = x.partition_point(|&q| q <= at);
     let w = (at - x[i - 1]) / (x[i] - x[i - 1]);
     y[i - 1] + w * (y[i] - y[i - 1])
+}
+
+/// [`interp`] for a run of nearby queries: it walks from the last query's interval instead of
+/// searching the whole of `x` (the ensemble reads every candidate's run at each of its 151
+/// steps, a few cells on from the last). Same result as [`interp`] for a sorted `x`.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct InterpCursor {
+    /// Index of the first `x` above the last query (as `partition_point` gives it).
+    i: usize,
+}
+
+impl InterpCursor {
+    pub(crate) fn at(&mut self, x: &[f64], y: &[f64], at: f64) -> f64 {
+        if x.is_empty() {
+            return f64::NAN;
+        }
+        if at <= x[0] {
+            return y[0];
+        }
+        if at >= x[x.len() - 1] {
+            return y[y.len() - 1];
+        }
+        // Here x[0] <= at < x[last]: the interval [x[i - 1], x[i]) holding `at` exists.
+        let mut i = self.i.clamp(1, x.len() - 1);
+        while x[i] <= at {
+            i += 1;
+        }
+        while x[i - 1] > at {
+            i -= 1;
+        }
+        self.i = i;
+        let w = (at - x[i - 1]) / (x[i] - x[i - 1]);
+        y[i - 1] + w * (y[i] - y[i - 1])
+    }
 }
 
 /// Horizon of a prediction.
@@ -305,4 +340,39 @@ fn build(
         Some(period) => Box::new(SampledEvery::new(p, period)),
         None => p,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// The cursor walks to the interval a binary search finds, whichever way the queries move
+    /// (the ensemble's Euler query can lie ahead of the next step's), repeated knots included.
+    #[test]
+    fn the_interp_cursor_gives_what_interp_gives() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut x = vec![0.0];
+        for _ in 0..200 {
+            let dx: f64 = if rng.gen_bool(0.05) {
+                0.0
+            } else {
+                rng.gen_range(0.1..30.0)
+            };
+            x.push(x[x.len() - 1] + dx);
+        }
+        let y: Vec<f64> = x.iter().map(|_| rng.gen_range(10.0..30.0)).collect();
+        let mut cursor = InterpCursor::default();
+        let mut at = -5.0;
+        for _ in 0..2000 {
+            at += rng.gen_range(-40.0..60.0);
+            assert_eq!(
+                cursor.at(&x, &y, at).to_bits(),
+                interp(&x, &y, at).to_bits(),
+                "at {at}"
+            );
+        }
+        assert!(at > x[x.len() - 1], "the queries ran past the end");
+        assert!(InterpCursor::default().at(&[], &[], 1.0).is_nan());
+    }
 }
