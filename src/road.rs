@@ -57,6 +57,8 @@ pub struct Road {
     slopes: Vec<Slope>,
     /// Length of the last bin [m] (the typical bin length).
     last_len: f64,
+    /// Mean bin length [m], from which [`Road::bin`] guesses a position's bin.
+    mean_len: f64,
     name: String,
 }
 
@@ -101,12 +103,18 @@ impl Road {
             z += grade[i] * len;
         }
         let slopes = grade.iter().map(|g| Slope::of_angle(g.atan())).collect();
+        let mean_len = if s.len() >= 2 {
+            (s[s.len() - 1] - s[0]) / (s.len() - 1) as f64
+        } else {
+            last_len
+        };
         Ok(Road {
             s,
             grade,
             elevation,
             slopes,
             last_len,
+            mean_len,
             name: name.to_string(),
         })
     }
@@ -231,11 +239,26 @@ impl Road {
         self.end() - self.start()
     }
 
+    /// The bin holding `s`: the last bin start <= `s` (the first bin before the road).
     fn bin(&self, s: f64) -> usize {
         if s <= self.s[0] {
             return 0;
         }
-        // partition_point: number of bin starts <= s
+        // The profiles' bins are (near) equal: guess from the mean length and step to the bin,
+        // a few steps at most; else search. The same bin as the search, in a few loads (every
+        // grade look-up of the predictors and the MPC comes here).
+        let n = self.s.len();
+        let mut i = (((s - self.s[0]) / self.mean_len) as usize).min(n - 1);
+        for _ in 0..4 {
+            if i + 1 < n && self.s[i + 1] <= s {
+                i += 1;
+            } else if self.s[i] > s {
+                // i > 0: s[0] < s.
+                i -= 1;
+            } else {
+                return i;
+            }
+        }
         self.s.partition_point(|&x| x <= s).saturating_sub(1)
     }
 
@@ -391,6 +414,37 @@ impl RoadBuilder {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The guessed bin is the searched one on equal, uneven and very uneven bins, before, on,
+    /// between and past the bin starts.
+    #[test]
+    fn the_guessed_bin_is_the_searched_bin() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for spread in [0.0, 0.3, 0.99] {
+            let mut starts = vec![-50.0];
+            for _ in 0..300 {
+                let len = if rng.gen_bool(0.02) { 500.0 } else { 10.0 };
+                let len = len * (1.0 + spread * rng.gen_range(-1.0..1.0));
+                starts.push(starts[starts.len() - 1] + len);
+            }
+            let road = Road::from_bins("r", starts.clone(), vec![0.0; starts.len()]).unwrap();
+            let searched = |s: f64| {
+                if s <= starts[0] {
+                    0
+                } else {
+                    starts.partition_point(|&x| x <= s).saturating_sub(1)
+                }
+            };
+            let (lo, hi) = (starts[0] - 100.0, starts[starts.len() - 1] + 100.0);
+            let mut queries: Vec<f64> = (0..5000).map(|_| rng.gen_range(lo..hi)).collect();
+            queries.extend(starts.iter().copied());
+            queries.extend([f64::NAN, f64::INFINITY, f64::NEG_INFINITY]);
+            for s in queries {
+                assert_eq!(road.bin(s), searched(s), "spread {spread}, s = {s}");
+            }
+        }
+    }
 
     #[test]
     fn a_byte_order_mark_before_the_header_is_accepted() {
