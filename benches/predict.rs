@@ -80,6 +80,7 @@ fn observe_and_predict(c: &mut Criterion) {
         ("auto+prior", ControllerKind::Lacc),
         ("auto+prior", ControllerKind::Cc),
         ("ensemble", ControllerKind::Lacc),
+        ("contextual", ControllerKind::Lacc),
     ] {
         let log = default_leader(&road, leader, 1);
         per_step_summary(name, leader, &road, &log, &horizon);

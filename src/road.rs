@@ -272,6 +272,16 @@ impl Road {
         self.slopes[self.bin(s)].angle
     }
 
+    /// The smallest and largest road angle over the bins from `a` to `b` (`a <= b`) [rad].
+    pub fn angle_range(&self, a: f64, b: f64) -> (f64, f64) {
+        let (i, j) = (self.bin(a), self.bin(b));
+        self.slopes[i..=j.max(i)]
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), q| {
+                (lo.min(q.angle), hi.max(q.angle))
+            })
+    }
+
     /// Road angle at distance `s` with its cosine and sine.
     pub fn slope(&self, s: f64) -> Slope {
         self.slopes[self.bin(s)]

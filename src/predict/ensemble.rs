@@ -69,6 +69,27 @@ const MIN_SHARE: f64 = 0.1;
 /// box had learned (compare: fraction of perfect 0.69 against the classifier's 0.72).
 const BELIEF_ERROR_FACTOR: f64 = 0.5;
 
+/// Road contexts the scores are also kept under: the road from where a prediction starts to
+/// where the leader is: level (0), with a climb steeper than the thesis' alpha_up (1), or with a
+/// descent steeper than alpha_down (2; it takes precedence). A candidate that predicts the dips
+/// before downhills or the slowing up climbs is then weighed by its errors where those happen,
+/// not diluted by the level stretches where constant speed is as good.
+const CONTEXTS: usize = 3;
+
+fn context((lo, hi): (f64, f64)) -> usize {
+    if lo < super::switched_arx::ALPHA_DOWN {
+        2
+    } else if hi > super::switched_arx::ALPHA_UP {
+        1
+    } else {
+        0
+    }
+}
+
+fn merge(a: (f64, f64), b: (f64, f64)) -> (f64, f64) {
+    (a.0.min(b.0), a.1.max(b.1))
+}
+
 /// Exponentially forgotten squared errors of every candidate at every scored horizon, with a
 /// long and a short memory.
 #[derive(Debug, Clone, Copy, Default)]
@@ -209,20 +230,27 @@ fn untrained_to_constant(mut w: [f64; N], trained: [bool; N]) -> [f64; N] {
 /// it (Heun: the speed at the Euler position, then the trapezoid).
 fn mix_by_position(
     runs: &[Option<Trajectory>; N],
-    weights: &[[f64; N]],
+    weights: &[[[f64; N]; CONTEXTS]],
+    road: Option<&RoadMap>,
     t0: f64,
     s0: f64,
     dt: f64,
 ) -> Trajectory {
     let n = weights.len();
     let mut cursors = [InterpCursor::default(); N];
-    let mut mixed_at = |k: usize, s: f64| {
+    // The road's angle range from s0 to the last committed position.
+    let mut passed = (f64::INFINITY, f64::NEG_INFINITY);
+    let mut passed_s = s0;
+    let mut mixed_at = |k: usize, s: f64, passed: (f64, f64), passed_s: f64| {
+        let ctx = road.map_or(0, |r| {
+            context(merge(passed, r.angle_range(passed_s, s.max(passed_s))))
+        });
         (0..N)
             .filter_map(|c| {
                 let cursor = &mut cursors[c];
                 runs[c]
                     .as_ref()
-                    .map(|r| weights[k][c] * cursor.at(&r.s, &r.v, s))
+                    .map(|r| weights[k][ctx][c] * cursor.at(&r.s, &r.v, s))
             })
             .sum::<f64>()
             .max(0.0)
@@ -236,18 +264,25 @@ fn mix_by_position(
     if n == 0 {
         return out;
     }
-    let (mut s, mut v) = (s0, mixed_at(0, s0));
+    let (mut s, mut v) = (s0, mixed_at(0, s0, passed, passed_s));
     for k in 0..n {
         out.s.push(s);
         out.v.push(v);
         if k + 1 < n {
-            let next = mixed_at(k + 1, s + v * dt);
+            let next = mixed_at(k + 1, s + v * dt, passed, passed_s);
             s += 0.5 * (v + next) * dt;
             v = next;
+            if let Some(r) = road {
+                passed = merge(passed, r.angle_range(passed_s, s.max(passed_s)));
+                passed_s = s.max(passed_s);
+            }
         }
     }
     out
 }
+
+/// A mix (weights and mean squared error) at every scored horizon.
+type Mixes = [([f64; N], f64); H];
 
 pub struct EnsemblePredictor {
     /// `ensemble` (or another name given with [`EnsemblePredictor::named`]).
@@ -259,8 +294,12 @@ pub struct EnsemblePredictor {
     prior: Option<Box<dyn Predictor>>,
     last: Option<Observation>,
     scores: Scores,
-    /// Candidates' predicted speeds, one queue per scored horizon.
-    scored: [DuePoints<[f64; N]>; H],
+    /// The scores per road context ([`CONTEXTS`]), where the mix weighs by context.
+    by_context: Option<[Scores; CONTEXTS]>,
+    road: RoadMap,
+    /// Candidates' predicted speeds and the position they were issued at, one queue per scored
+    /// horizon.
+    scored: [DuePoints<([f64; N], f64)>; H],
     next_score_t: f64,
     /// Which of the CC and LACC predictors was checked more accurate.
     checks: ControllerChecks,
@@ -280,10 +319,12 @@ impl EnsemblePredictor {
             name,
             cc: Box::new(SwitchedArx::new(road.clone())),
             lacc: SwitchedGreybox::new(road.clone()),
-            learned: LearnedMap::new(road),
+            learned: LearnedMap::new(road.clone()),
             prior: None,
             last: None,
             scores: Scores::default(),
+            by_context: None,
+            road,
             scored: Default::default(),
             next_score_t: f64::NEG_INFINITY,
             checks: ControllerChecks::default(),
@@ -306,6 +347,23 @@ impl EnsemblePredictor {
     /// that knows look-ahead coasting ([`super::TruckPrior`]) predicts them from the start.
     pub fn with_prior(mut self, prior: Box<dyn Predictor>) -> Self {
         self.prior = Some(prior);
+        self
+    }
+
+    /// The same predictor under another name.
+    pub fn named_as(mut self, name: &'static str) -> Self {
+        self.name = name;
+        self
+    }
+
+    /// Weighs the candidates by their scores in the road context ([`CONTEXTS`]) of each
+    /// predicted point, where that context has the evidence (else by all scores). Why: behind
+    /// the zoo's other designs the pooled scores let the candidate best on the level stretches
+    /// (most of the road) hold the mix up climbs and down descents where it fails; `study
+    /// generalization --predictors auto,contextual` on the tune part, other designs: thesis
+    /// NRMSE median 0.498 -> 0.595.
+    pub fn with_contexts(mut self) -> Self {
+        self.by_context = Some(Default::default());
         self
     }
 
@@ -355,9 +413,20 @@ impl EnsemblePredictor {
     /// Scores matured points and, every [`SCORE_EVERY_S`], issues new ones.
     fn score(&mut self, obs: &Observation) {
         self.scores.forget_until(obs.t);
+        if let Some(by) = self.by_context.as_mut() {
+            by.iter_mut().for_each(|sc| sc.forget_until(obs.t));
+        }
         let scores = &mut self.scores;
+        let mut by_context = self.by_context.as_mut();
+        let road = &self.road;
         for (h, due) in self.scored.iter_mut().enumerate() {
-            due.mature(obs.t, |v| scores.add(h, &v, obs.v));
+            due.mature(obs.t, |(v, s_issued)| {
+                scores.add(h, &v, obs.v);
+                if let Some(by) = by_context.as_deref_mut() {
+                    let ctx = context(road.angle_range(s_issued.min(obs.s), obs.s));
+                    by[ctx].add(h, &v, obs.v);
+                }
+            });
         }
         if obs.t < self.next_score_t {
             return;
@@ -371,7 +440,7 @@ impl EnsemblePredictor {
         for (h, &lead) in SCORED_HORIZONS_S.iter().enumerate() {
             let k = (lead / horizon.dt).round() as usize;
             let at: [f64; N] = std::array::from_fn(|c| speeds[c].as_ref().map_or(obs.v, |v| v[k]));
-            self.scored[h].push(obs.t + lead, at);
+            self.scored[h].push(obs.t + lead, (at, obs.s));
         }
     }
 
@@ -485,7 +554,27 @@ impl Predictor for EnsemblePredictor {
         let at: Vec<([f64; N], f64)> = (0..n)
             .map(|k| Self::mix_at(&mixes, k as f64 * horizon.dt))
             .collect();
-        let wanted: [bool; N] = std::array::from_fn(|c| at.iter().any(|(w, _)| w[c] > 0.0));
+        // Per context, its own mix at the horizons where it has the evidence, else the pooled.
+        let by_context: Option<[Mixes; CONTEXTS]> = self.by_context.map(|by| {
+            std::array::from_fn(|ctx| {
+                std::array::from_fn(|h| {
+                    if by[ctx].has_evidence(h) {
+                        let (w, mse) = by[ctx].mix(h, believed, present);
+                        (untrained_to_constant(w, trained), mse)
+                    } else {
+                        mixes[h]
+                    }
+                })
+            })
+        });
+        let weights: Vec<[[f64; N]; CONTEXTS]> = match &by_context {
+            None => at.iter().map(|(w, _)| [*w; CONTEXTS]).collect(),
+            Some(by) => (0..n)
+                .map(|k| std::array::from_fn(|ctx| Self::mix_at(&by[ctx], k as f64 * horizon.dt).0))
+                .collect(),
+        };
+        let wanted: [bool; N] =
+            std::array::from_fn(|c| weights.iter().any(|w| w.iter().any(|w| w[c] > 0.0)));
         let runs: [Option<Trajectory>; N] = std::array::from_fn(|c| {
             if !wanted[c] {
                 return None;
@@ -496,8 +585,8 @@ impl Predictor for EnsemblePredictor {
             })
             .filter(|run| !run.is_empty())
         });
-        let weights: Vec<[f64; N]> = at.iter().map(|(w, _)| *w).collect();
-        let mut out = mix_by_position(&runs, &weights, obs.t, obs.s, horizon.dt);
+        let road = self.by_context.is_some().then_some(&self.road);
+        let mut out = mix_by_position(&runs, &weights, road, obs.t, obs.s, horizon.dt);
         // Recognised: the classifier's evidence is decisive, its candidate trained and holding
         // the mix at every scored horizon (the prediction is then the classifier's own).
         let recognised =
@@ -539,6 +628,9 @@ impl Predictor for EnsemblePredictor {
         }
         self.last = None;
         self.scores = Scores::default();
+        if let Some(by) = self.by_context.as_mut() {
+            *by = Default::default();
+        }
         self.scored.iter_mut().for_each(DuePoints::clear);
         self.next_score_t = f64::NEG_INFINITY;
         self.checks = ControllerChecks::default();
@@ -653,8 +745,8 @@ mod tests {
             r
         };
         let runs = [None, Some(run(0.0)), Some(run(2.0)), None, None];
-        let weights = vec![[0.0, 0.5, 0.5, 0.0, 0.0]; 1001];
-        let mixed = mix_by_position(&runs, &weights, 0.0, 0.0, 1.0);
+        let weights = vec![[[0.0, 0.5, 0.5, 0.0, 0.0]; CONTEXTS]; 1001];
+        let mixed = mix_by_position(&runs, &weights, None, 0.0, 0.0, 1.0);
         // Tolerance: interpolating the runs linearly between their 1 s points (about 20 m
         // apart; f'' 20^2 / 8 is 0.01 m/s).
         for (s, v) in mixed.s.iter().zip(&mixed.v) {
@@ -664,6 +756,47 @@ mod tests {
                 f(*s) + 1.0
             );
         }
+    }
+
+    #[test]
+    fn a_descent_ahead_outranks_a_climb_and_the_thesis_thresholds_bound_level_road() {
+        use super::super::switched_arx::{ALPHA_DOWN, ALPHA_UP};
+        assert_eq!(context((ALPHA_DOWN, ALPHA_UP)), 0);
+        assert_eq!(context((0.0, ALPHA_UP + 1e-4)), 1);
+        assert_eq!(context((ALPHA_DOWN - 1e-4, ALPHA_UP + 1e-4)), 2);
+    }
+
+    #[test]
+    fn with_contexts_the_mix_switches_candidates_once_its_path_reaches_a_descent() {
+        // Level for 1 km, then 2 km at -3 %; candidate 1 runs at 20 m/s, candidate 2 at 10 m/s.
+        let road = crate::road::RoadBuilder::new("down", 10.0)
+            .flat(1000.0)
+            .ramp(2000.0, -0.03)
+            .build();
+        let road: RoadMap = std::sync::Arc::new(road);
+        let run = |v: f64| Trajectory {
+            t: (0..=400).map(f64::from).collect(),
+            s: (0..=400).map(|k| f64::from(k) * 20.0).collect(),
+            v: vec![v; 401],
+            std: None,
+        };
+        let runs = [None, Some(run(20.0)), Some(run(10.0)), None, None];
+        let mut w = [[0.0; N]; CONTEXTS];
+        w[0][1] = 1.0;
+        w[1][1] = 1.0;
+        w[2][2] = 1.0;
+        let mixed = mix_by_position(&runs, &vec![w; 151], Some(&road), 0.0, 0.0, 1.0);
+        for (s, v) in mixed.s.iter().zip(&mixed.v) {
+            // The Heun step looks one 20 m step ahead: the switch is within a step of 1000 m.
+            if *s < 980.0 {
+                assert_eq!(*v, 20.0, "at {s} m");
+            } else if *s > 1020.0 {
+                assert_eq!(*v, 10.0, "at {s} m");
+            }
+        }
+        // Without the road every point is in the level context.
+        let level = mix_by_position(&runs, &vec![w; 151], None, 0.0, 0.0, 1.0);
+        assert!(level.v.iter().all(|&v| v == 20.0));
     }
 
     #[test]

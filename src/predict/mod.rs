@@ -247,7 +247,7 @@ pub trait Predictor: Send {
 pub type RoadMap = Arc<Road>;
 
 /// Names accepted by [`make`].
-pub const PREDICTOR_NAMES: [&str; 8] = [
+pub const PREDICTOR_NAMES: [&str; 9] = [
     "constant",
     "arx",
     "learned",
@@ -256,6 +256,7 @@ pub const PREDICTOR_NAMES: [&str; 8] = [
     "auto",
     "ensemble",
     "classifier",
+    "contextual",
 ];
 
 /// Builds a predictor by name with its default configuration (`perfect` needs the true
@@ -274,7 +275,7 @@ pub fn make_with_prior(
     road: Arc<Road>,
     prior: impl FnOnce() -> Box<dyn Predictor>,
 ) -> Result<Box<dyn Predictor>, String> {
-    if matches!(name, "auto" | "ensemble") {
+    if matches!(name, "auto" | "ensemble" | "contextual") {
         build(name, road, Some(prior()))
     } else {
         let inner = build(name, road, None)?;
@@ -328,6 +329,12 @@ fn build(
         // 11: the classifier alone was up to 18 % worse than constant speed on held-out leaders).
         "auto" => Box::new(with_prior(EnsemblePredictor::auto(road))),
         "ensemble" => Box::new(with_prior(EnsemblePredictor::new(road))),
+        // `auto` with its scores also kept per road context (level, climb, descent ahead).
+        "contextual" => Box::new(with_prior(
+            EnsemblePredictor::auto(road)
+                .named_as("contextual")
+                .with_contexts(),
+        )),
         "classifier" => Box::new(AutoPredictor::new(road)),
         _ => {
             return Err(format!(
