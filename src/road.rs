@@ -282,6 +282,15 @@ impl Road {
             })
     }
 
+    /// The bins from the one holding `s` on: each bin's start [m] and road angle [rad].
+    pub fn angles_from(&self, s: f64) -> impl Iterator<Item = (f64, f64)> + '_ {
+        let first = self.bin(s);
+        self.s[first..]
+            .iter()
+            .zip(&self.slopes[first..])
+            .map(|(&start, q)| (start, q.angle))
+    }
+
     /// Road angle at distance `s` with its cosine and sine.
     pub fn slope(&self, s: f64) -> Slope {
         self.slopes[self.bin(s)]

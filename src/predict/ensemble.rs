@@ -20,6 +20,8 @@
 //! 2. Until a downhill has been seen, the recent prediction error of both predictors over the
 //!    last minute of checked predictions (the thesis' suggestion); CC is the prior.
 
+use std::cell::OnceCell;
+
 use super::auto::ControllerChecks;
 use super::switched_greybox::self_check::DuePoints;
 use super::{
@@ -84,10 +86,6 @@ fn context((lo, hi): (f64, f64)) -> usize {
     } else {
         0
     }
-}
-
-fn merge(a: (f64, f64), b: (f64, f64)) -> (f64, f64) {
-    (a.0.min(b.0), a.1.max(b.1))
 }
 
 /// Exponentially forgotten squared errors of every candidate at every scored horizon, with a
@@ -225,32 +223,110 @@ fn untrained_to_constant(mut w: [f64; N], trained: [bool; N]) -> [f64; N] {
     w
 }
 
+/// The mixing weights of every step of a prediction: one set, or one mix per road context
+/// ([`CONTEXTS`]), read at the step's lead time in the context of the road the mix has reached.
+enum StepWeights<'a> {
+    Pooled(&'a [[f64; N]]),
+    ByContext {
+        steps: usize,
+        mixes: &'a [Mixes; CONTEXTS],
+        road: &'a RoadMap,
+    },
+}
+
+/// The road context ([`context`]) of the road from `s0` to a position, found by walking the
+/// bins once: the context only rises (level, climb, descent) as the road grows, so it is fixed
+/// by where the first climb and the first descent start.
+struct ContextAlong<I: Iterator<Item = (f64, f64)>> {
+    bins: std::iter::Peekable<I>,
+    first_climb: Option<f64>,
+    first_descent: Option<f64>,
+}
+
+impl<I: Iterator<Item = (f64, f64)>> ContextAlong<I> {
+    fn new(bins: I) -> Self {
+        let mut bins = bins.peekable();
+        // The first bin (holding s0) is on every path, wherever it starts.
+        let first = bins.next_if(|_| true);
+        let mut along = ContextAlong {
+            bins,
+            first_climb: None,
+            first_descent: None,
+        };
+        if let Some((_, angle)) = first {
+            along.passes(f64::NEG_INFINITY, angle);
+        }
+        along
+    }
+
+    fn passes(&mut self, start: f64, angle: f64) {
+        let ctx = context((angle, angle));
+        if ctx == 2 && self.first_descent.is_none() {
+            self.first_descent = Some(start);
+        }
+        if ctx == 1 && self.first_climb.is_none() {
+            self.first_climb = Some(start);
+        }
+    }
+
+    /// The context of the road from `s0` to `s` (`s` >= `s0`).
+    fn at(&mut self, s: f64) -> usize {
+        while self.first_descent.is_none() {
+            let Some((start, angle)) = self.bins.next_if(|&(start, _)| start <= s) else {
+                break;
+            };
+            self.passes(start, angle);
+        }
+        if self.first_descent.is_some_and(|d| s >= d) {
+            2
+        } else if self.first_climb.is_some_and(|c| s >= c) {
+            1
+        } else {
+            0
+        }
+    }
+}
+
 /// The candidates' runs mixed where they are on the road: at each step `k` (of `dt`) the mix
-/// takes every run's speed at the mix's own position, weighted by `weights[k]`, and integrates
-/// it (Heun: the speed at the Euler position, then the trapezoid).
+/// takes every run's speed at the mix's own position, weighted by the step's weights, and
+/// integrates it (Heun: the speed at the Euler position, then the trapezoid). `run(c)` gives
+/// candidate `c`'s run; it is asked only once a step weighs `c`, so a candidate that only
+/// contexts the road never reaches would weigh is never simulated.
 fn mix_by_position(
-    runs: &[Option<Trajectory>; N],
-    weights: &[[[f64; N]; CONTEXTS]],
-    road: Option<&RoadMap>,
+    run: impl Fn(usize) -> Option<Trajectory>,
+    weights: StepWeights,
     t0: f64,
     s0: f64,
     dt: f64,
 ) -> Trajectory {
-    let n = weights.len();
+    let n = match weights {
+        StepWeights::Pooled(w) => w.len(),
+        StepWeights::ByContext { steps, .. } => steps,
+    };
+    let runs: [OnceCell<Option<Trajectory>>; N] = Default::default();
     let mut cursors = [InterpCursor::default(); N];
-    // The road's angle range from s0 to the last committed position.
-    let mut passed = (f64::INFINITY, f64::NEG_INFINITY);
+    let mut along = match weights {
+        StepWeights::Pooled(_) => None,
+        StepWeights::ByContext { road, .. } => Some(ContextAlong::new(road.angles_from(s0))),
+    };
+    // The furthest position the mix has committed to: the road passed is in every context after.
     let mut passed_s = s0;
-    let mut mixed_at = |k: usize, s: f64, passed: (f64, f64), passed_s: f64| {
-        let ctx = road.map_or(0, |r| {
-            context(merge(passed, r.angle_range(passed_s, s.max(passed_s))))
-        });
+    let mut mixed_at = |k: usize, s: f64, passed_s: f64| {
+        let w = match weights {
+            StepWeights::Pooled(w) => w[k],
+            StepWeights::ByContext { mixes, .. } => {
+                let ctx = along.as_mut().map_or(0, |a| a.at(s.max(passed_s)));
+                EnsemblePredictor::mix_at(&mixes[ctx], k as f64 * dt).0
+            }
+        };
         (0..N)
+            .filter(|&c| w[c] > 0.0)
             .filter_map(|c| {
                 let cursor = &mut cursors[c];
                 runs[c]
+                    .get_or_init(|| run(c))
                     .as_ref()
-                    .map(|r| weights[k][ctx][c] * cursor.at(&r.s, &r.v, s))
+                    .map(|r| w[c] * cursor.at(&r.s, &r.v, s))
             })
             .sum::<f64>()
             .max(0.0)
@@ -264,18 +340,15 @@ fn mix_by_position(
     if n == 0 {
         return out;
     }
-    let (mut s, mut v) = (s0, mixed_at(0, s0, passed, passed_s));
+    let (mut s, mut v) = (s0, mixed_at(0, s0, passed_s));
     for k in 0..n {
         out.s.push(s);
         out.v.push(v);
         if k + 1 < n {
-            let next = mixed_at(k + 1, s + v * dt, passed, passed_s);
+            let next = mixed_at(k + 1, s + v * dt, passed_s);
             s += 0.5 * (v + next) * dt;
             v = next;
-            if let Some(r) = road {
-                passed = merge(passed, r.angle_range(passed_s, s.max(passed_s)));
-                passed_s = s.max(passed_s);
-            }
+            passed_s = s.max(passed_s);
         }
     }
     out
@@ -567,26 +640,28 @@ impl Predictor for EnsemblePredictor {
                 })
             })
         });
-        let weights: Vec<[[f64; N]; CONTEXTS]> = match &by_context {
-            None => at.iter().map(|(w, _)| [*w; CONTEXTS]).collect(),
-            Some(by) => (0..n)
-                .map(|k| std::array::from_fn(|ctx| Self::mix_at(&by[ctx], k as f64 * horizon.dt).0))
-                .collect(),
-        };
-        let wanted: [bool; N] =
-            std::array::from_fn(|c| weights.iter().any(|w| w.iter().any(|w| w[c] > 0.0)));
-        let runs: [Option<Trajectory>; N] = std::array::from_fn(|c| {
-            if !wanted[c] {
-                return None;
-            }
+        let run = |c: usize| {
             Some(match self.candidate(c) {
                 None => super::ConstantSpeed::from_observation(&obs, horizon),
                 Some(p) => p.predict(horizon),
             })
             .filter(|run| !run.is_empty())
-        });
-        let road = self.by_context.is_some().then_some(&self.road);
-        let mut out = mix_by_position(&runs, &weights, road, obs.t, obs.s, horizon.dt);
+        };
+        let mut out = match &by_context {
+            None => {
+                let pooled: Vec<[f64; N]> = at.iter().map(|(w, _)| *w).collect();
+                let weights = StepWeights::Pooled(&pooled);
+                mix_by_position(run, weights, obs.t, obs.s, horizon.dt)
+            }
+            Some(by) => {
+                let weights = StepWeights::ByContext {
+                    steps: n,
+                    mixes: by,
+                    road: &self.road,
+                };
+                mix_by_position(run, weights, obs.t, obs.s, horizon.dt)
+            }
+        };
         // Recognised: the classifier's evidence is decisive, its candidate trained and holding
         // the mix at every scored horizon (the prediction is then the classifier's own).
         let recognised =
@@ -745,8 +820,14 @@ mod tests {
             r
         };
         let runs = [None, Some(run(0.0)), Some(run(2.0)), None, None];
-        let weights = vec![[[0.0, 0.5, 0.5, 0.0, 0.0]; CONTEXTS]; 1001];
-        let mixed = mix_by_position(&runs, &weights, None, 0.0, 0.0, 1.0);
+        let weights = vec![[0.0, 0.5, 0.5, 0.0, 0.0]; 1001];
+        let mixed = mix_by_position(
+            |c| runs[c].clone(),
+            StepWeights::Pooled(&weights),
+            0.0,
+            0.0,
+            1.0,
+        );
         // Tolerance: interpolating the runs linearly between their 1 s points (about 20 m
         // apart; f'' 20^2 / 8 is 0.01 m/s).
         for (s, v) in mixed.s.iter().zip(&mixed.v) {
@@ -785,18 +866,57 @@ mod tests {
         w[0][1] = 1.0;
         w[1][1] = 1.0;
         w[2][2] = 1.0;
-        let mixed = mix_by_position(&runs, &vec![w; 151], Some(&road), 0.0, 0.0, 1.0);
+        let mixes: [Mixes; CONTEXTS] = w.map(|w| [(w, 1.0); H]);
+        let weights = StepWeights::ByContext {
+            steps: 151,
+            mixes: &mixes,
+            road: &road,
+        };
+        let mixed = mix_by_position(|c| runs[c].clone(), weights, 0.0, 0.0, 1.0);
         for (s, v) in mixed.s.iter().zip(&mixed.v) {
-            // The Heun step looks one 20 m step ahead: the switch is within a step of 1000 m.
+            // The Heun step looks one 20 m step ahead: the switch is within a step of 1000 m
+            // (weights interpolated between equal horizons: exact to rounding).
             if *s < 980.0 {
-                assert_eq!(*v, 20.0, "at {s} m");
+                assert!((v - 20.0).abs() < 1e-9, "at {s} m: {v}");
             } else if *s > 1020.0 {
-                assert_eq!(*v, 10.0, "at {s} m");
+                assert!((v - 10.0).abs() < 1e-9, "at {s} m: {v}");
             }
         }
-        // Without the road every point is in the level context.
-        let level = mix_by_position(&runs, &vec![w; 151], None, 0.0, 0.0, 1.0);
+        // Pooled, the level context's weights hold everywhere.
+        let pooled = vec![w[0]; 151];
+        let weights = StepWeights::Pooled(&pooled);
+        let level = mix_by_position(|c| runs[c].clone(), weights, 0.0, 0.0, 1.0);
         assert!(level.v.iter().all(|&v| v == 20.0));
+    }
+
+    #[test]
+    fn the_context_walk_is_the_context_of_the_angle_range_from_the_start() {
+        // Rolling road: level, climbs of 0.3-1.5 % and descents of -0.5 to -2 %; starts before,
+        // on, between and past the grade changes.
+        let mut b = crate::road::RoadBuilder::new("rolling", 10.0);
+        for (len, grade) in [
+            (400.0, 0.0),
+            (300.0, 0.003),
+            (250.0, 0.015),
+            (500.0, 0.0),
+            (120.0, -0.005),
+            (700.0, -0.02),
+            (300.0, 0.01),
+        ] {
+            b = b.ramp(len, grade);
+        }
+        let road = b.build();
+        for s0 in [-50.0, 0.0, 395.0, 700.0, 1460.0, 1600.0, 2500.0, 3000.0] {
+            let mut along = ContextAlong::new(road.angles_from(s0));
+            // Queries rise with some steps back, as the mix's Euler look-aheads do.
+            let mut s = s0;
+            for k in 0..400 {
+                s += if k % 3 == 2 { -7.0 } else { 11.0 };
+                let s = s.max(s0);
+                let expected = context(road.angle_range(s0, s));
+                assert_eq!(along.at(s), expected, "from {s0} m to {s} m");
+            }
+        }
     }
 
     #[test]

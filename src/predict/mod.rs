@@ -140,18 +140,22 @@ impl Trajectory {
 
 /// Linear interpolation of `y(x)` at `at` (`x` sorted), held at the ends.
 pub(crate) fn interp(x: &[f64], y: &[f64], at: f64) -> f64 {
-    if x.is_empty() {
-        return f64::NAN;
-    }
-    if at <= x[0] {
-        return y[0];
-    }
-    if at >= x[x.len() - 1] {
-        return y[y.len() - 1];
+    if let Some(end) = outside(x, y, at) {
+        return end;
     }
     let i = x.partition_point(|&q| q <= at);
     let w = (at - x[i - 1]) / (x[i] - x[i - 1]);
     y[i - 1] + w * (y[i] - y[i - 1])
+}
+
+/// [`interp`]'s value where `at` is not strictly inside `x`: NaN for no data, else the end held.
+fn outside(x: &[f64], y: &[f64], at: f64) -> Option<f64> {
+    match (x.first(), x.last()) {
+        (None, _) | (_, None) => Some(f64::NAN),
+        (Some(&first), _) if at <= first => Some(y[0]),
+        (_, Some(&last)) if at >= last => Some(y[y.len() - 1]),
+        _ => None,
+    }
 }
 
 /// [`interp`] for a run of nearby queries: it walks from the last query's interval instead of
@@ -165,14 +169,8 @@ pub(crate) struct InterpCursor {
 
 impl InterpCursor {
     pub(crate) fn at(&mut self, x: &[f64], y: &[f64], at: f64) -> f64 {
-        if x.is_empty() {
-            return f64::NAN;
-        }
-        if at <= x[0] {
-            return y[0];
-        }
-        if at >= x[x.len() - 1] {
-            return y[y.len() - 1];
+        if let Some(end) = outside(x, y, at) {
+            return end;
         }
         // Here x[0] <= at < x[last]: the interval [x[i - 1], x[i]) holding `at` exists.
         let mut i = self.i.clamp(1, x.len() - 1);
