@@ -223,10 +223,12 @@ fn untrained_to_constant(mut w: [f64; N], trained: [bool; N]) -> [f64; N] {
     w
 }
 
-/// The mixing weights of every step of a prediction: one set, or one mix per road context
-/// ([`CONTEXTS`]), read at the step's lead time in the context of the road the mix has reached.
+/// The mixing weights and standard deviation of every step of a prediction: one set, or one mix
+/// per road context ([`CONTEXTS`]), read at the step's lead time in the context of the road the
+/// mix has reached.
 enum StepWeights<'a> {
-    Pooled(&'a [[f64; N]]),
+    /// Each step's weights and standard deviation.
+    Pooled(&'a [([f64; N], f64)]),
     ByContext {
         steps: usize,
         mixes: &'a [Mixes; CONTEXTS],
@@ -312,14 +314,14 @@ fn mix_by_position(
     // The furthest position the mix has committed to: the road passed is in every context after.
     let mut passed_s = s0;
     let mut mixed_at = |k: usize, s: f64, passed_s: f64| {
-        let w = match weights {
+        let (w, sd) = match weights {
             StepWeights::Pooled(w) => w[k],
             StepWeights::ByContext { mixes, .. } => {
                 let ctx = along.as_mut().map_or(0, |a| a.at(s.max(passed_s)));
-                EnsemblePredictor::mix_at(&mixes[ctx], k as f64 * dt).0
+                EnsemblePredictor::mix_at(&mixes[ctx], k as f64 * dt)
             }
         };
-        (0..N)
+        let v = (0..N)
             .filter(|&c| w[c] > 0.0)
             .filter_map(|c| {
                 let cursor = &mut cursors[c];
@@ -329,7 +331,8 @@ fn mix_by_position(
                     .map(|r| w[c] * cursor.at(&r.s, &r.v, s))
             })
             .sum::<f64>()
-            .max(0.0)
+            .max(0.0);
+        (v, sd)
     };
     let mut out = Trajectory {
         t: (0..n).map(|k| t0 + k as f64 * dt).collect(),
@@ -337,20 +340,23 @@ fn mix_by_position(
         v: Vec::with_capacity(n),
         std: None,
     };
+    let mut std = Vec::with_capacity(n);
     if n == 0 {
         return out;
     }
-    let (mut s, mut v) = (s0, mixed_at(0, s0, passed_s));
+    let (mut s, (mut v, mut sd)) = (s0, mixed_at(0, s0, passed_s));
     for k in 0..n {
         out.s.push(s);
         out.v.push(v);
+        std.push(sd);
         if k + 1 < n {
-            let next = mixed_at(k + 1, s + v * dt, passed_s);
+            let (next, next_sd) = mixed_at(k + 1, s + v * dt, passed_s);
             s += 0.5 * (v + next) * dt;
-            v = next;
+            (v, sd) = (next, next_sd);
             passed_s = s.max(passed_s);
         }
     }
+    out.std = Some(std);
     out
 }
 
@@ -434,7 +440,9 @@ impl EnsemblePredictor {
     /// the zoo's other designs the pooled scores let the candidate best on the level stretches
     /// (most of the road) hold the mix up climbs and down descents where it fails; `study
     /// generalization --predictors auto,contextual` on the tune part, other designs: thesis
-    /// NRMSE median 0.498 -> 0.595.
+    /// NRMSE median 0.498 -> 0.595. Each point's band is its context's too (the errors up a
+    /// climb or down a descent are not those of the level road): on the tune part, other
+    /// designs, within 2 std 91 -> 93 % (Gaussian errors: 95 %).
     pub fn with_contexts(mut self) -> Self {
         self.by_context = Some(Default::default());
         self
@@ -648,11 +656,6 @@ impl Predictor for EnsemblePredictor {
             .filter(|run| !run.is_empty())
         };
         let mut out = match &by_context {
-            None => {
-                let pooled: Vec<[f64; N]> = at.iter().map(|(w, _)| *w).collect();
-                let weights = StepWeights::Pooled(&pooled);
-                mix_by_position(run, weights, obs.t, obs.s, horizon.dt)
-            }
             Some(by) => {
                 let weights = StepWeights::ByContext {
                     steps: n,
@@ -661,14 +664,15 @@ impl Predictor for EnsemblePredictor {
                 };
                 mix_by_position(run, weights, obs.t, obs.s, horizon.dt)
             }
+            None => mix_by_position(run, StepWeights::Pooled(&at), obs.t, obs.s, horizon.dt),
         };
         // Recognised: the classifier's evidence is decisive, its candidate trained and holding
         // the mix at every scored horizon (the prediction is then the classifier's own).
         let recognised =
             believed.is_some_and(|b| mixes.iter().all(|(w, _)| w[b] >= RECOGNISED_SHARE));
         let banded = !(self.no_band_when_recognised && recognised);
-        if banded && at.iter().all(|(_, sd)| sd.is_finite()) {
-            out.std = Some(at.iter().map(|(_, sd)| *sd).collect());
+        if !banded || !out.std.iter().flatten().all(|sd| sd.is_finite()) {
+            out.std = None;
         }
         out
     }
@@ -820,7 +824,7 @@ mod tests {
             r
         };
         let runs = [None, Some(run(0.0)), Some(run(2.0)), None, None];
-        let weights = vec![[0.0, 0.5, 0.5, 0.0, 0.0]; 1001];
+        let weights = vec![([0.0, 0.5, 0.5, 0.0, 0.0], 0.0); 1001];
         let mixed = mix_by_position(
             |c| runs[c].clone(),
             StepWeights::Pooled(&weights),
@@ -883,7 +887,7 @@ mod tests {
             }
         }
         // Pooled, the level context's weights hold everywhere.
-        let pooled = vec![w[0]; 151];
+        let pooled = vec![(w[0], 0.0); 151];
         let weights = StepWeights::Pooled(&pooled);
         let level = mix_by_position(|c| runs[c].clone(), weights, 0.0, 0.0, 1.0);
         assert!(level.v.iter().all(|&v| v == 20.0));
