@@ -852,7 +852,7 @@ mod tests {
     }
 
     #[test]
-    fn with_contexts_the_mix_switches_candidates_once_its_path_reaches_a_descent() {
+    fn with_contexts_the_mix_and_its_band_switch_once_its_path_reaches_a_descent() {
         // Level for 1 km, then 2 km at -3 %; candidate 1 runs at 20 m/s, candidate 2 at 10 m/s.
         let road = crate::road::RoadBuilder::new("down", 10.0)
             .flat(1000.0)
@@ -870,20 +870,29 @@ mod tests {
         w[0][1] = 1.0;
         w[1][1] = 1.0;
         w[2][2] = 1.0;
-        let mixes: [Mixes; CONTEXTS] = w.map(|w| [(w, 1.0); H]);
+        // The descent's mix was scored with a 3 m/s error, the others with 1 m/s.
+        let mse = [1.0, 1.0, 9.0];
+        let mixes: [Mixes; CONTEXTS] = std::array::from_fn(|c| [(w[c], mse[c]); H]);
         let weights = StepWeights::ByContext {
             steps: 151,
             mixes: &mixes,
             road: &road,
         };
         let mixed = mix_by_position(|c| runs[c].clone(), weights, 0.0, 0.0, 1.0);
-        for (s, v) in mixed.s.iter().zip(&mixed.v) {
+        let std = mixed.std.as_ref().expect("a band");
+        for (k, (s, v)) in mixed.s.iter().zip(&mixed.v).enumerate() {
             // The Heun step looks one 20 m step ahead: the switch is within a step of 1000 m
-            // (weights interpolated between equal horizons: exact to rounding).
+            // (weights interpolated between equal horizons: exact to rounding). Each point's
+            // band is its context's (from the first scored horizon on; before it grows to it).
+            let lead = k as f64;
             if *s < 980.0 {
                 assert!((v - 20.0).abs() < 1e-9, "at {s} m: {v}");
+                if lead >= SCORED_HORIZONS_S[0] {
+                    assert!((std[k] - 1.0).abs() < 1e-9, "at {s} m: {}", std[k]);
+                }
             } else if *s > 1020.0 {
                 assert!((v - 10.0).abs() < 1e-9, "at {s} m: {v}");
+                assert!((std[k] - 3.0).abs() < 1e-9, "at {s} m: {}", std[k]);
             }
         }
         // Pooled, the level context's weights hold everywhere.
