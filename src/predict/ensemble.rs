@@ -360,7 +360,8 @@ fn mix_by_position(
     out
 }
 
-/// A mix (weights and mean squared error) at every scored horizon.
+/// A mix (weights and the standard deviation of its error) at every scored horizon (the square
+/// roots taken once, not at each of a prediction's 151 steps).
 type Mixes = [([f64; N], f64); H];
 
 pub struct EnsemblePredictor {
@@ -527,23 +528,23 @@ impl EnsemblePredictor {
 
     /// Mixing weights and standard deviation at lead time `tau` [s], interpolated between the
     /// scored horizons (the std grows from 0 now to its value at the first scored horizon).
-    fn mix_at(mixes: &[([f64; N], f64); H], tau: f64) -> ([f64; N], f64) {
+    fn mix_at(mixes: &Mixes, tau: f64) -> ([f64; N], f64) {
         let i = SCORED_HORIZONS_S.partition_point(|&x| x < tau);
         if i == 0 {
-            let (w, mse) = mixes[0];
-            return (w, (tau / SCORED_HORIZONS_S[0]) * mse.sqrt());
+            let (w, sd) = mixes[0];
+            return (w, (tau / SCORED_HORIZONS_S[0]) * sd);
         }
         if i == H {
-            let (w, mse) = mixes[H - 1];
-            return (fade_out_constant(w, tau), mse.sqrt());
+            let (w, sd) = mixes[H - 1];
+            return (fade_out_constant(w, tau), sd);
         }
         let (a, b) = (SCORED_HORIZONS_S[i - 1], SCORED_HORIZONS_S[i]);
         let x = (tau - a) / (b - a);
-        let (wa, ma) = mixes[i - 1];
-        let (wb, mb) = mixes[i];
+        let (wa, sa) = mixes[i - 1];
+        let (wb, sb) = mixes[i];
         (
             std::array::from_fn(|c| (1.0 - x) * wa[c] + x * wb[c]),
-            ((1.0 - x) * ma.sqrt() + x * mb.sqrt()),
+            ((1.0 - x) * sa + x * sb),
         )
     }
 
@@ -627,9 +628,9 @@ impl Predictor for EnsemblePredictor {
         let believed = self.believed_candidate();
         let trained = self.trained();
         let present = self.present();
-        let mixes: [([f64; N], f64); H] = std::array::from_fn(|h| {
+        let mixes: Mixes = std::array::from_fn(|h| {
             let (w, mse) = self.scores.mix(h, believed, present);
-            (untrained_to_constant(w, trained), mse)
+            (untrained_to_constant(w, trained), mse.sqrt())
         });
         let n = horizon.points();
         let at: Vec<([f64; N], f64)> = (0..n)
@@ -641,7 +642,7 @@ impl Predictor for EnsemblePredictor {
                 std::array::from_fn(|h| {
                     if by[ctx].has_evidence(h) {
                         let (w, mse) = by[ctx].mix(h, believed, present);
-                        (untrained_to_constant(w, trained), mse)
+                        (untrained_to_constant(w, trained), mse.sqrt())
                     } else {
                         mixes[h]
                     }
@@ -785,8 +786,8 @@ mod tests {
 
     #[test]
     fn weights_and_std_are_interpolated_between_scored_horizons() {
-        let mut mixes = [([1.0, 0.0, 0.0, 0.0, 0.0], 4.0); H];
-        mixes[1] = ([0.0, 1.0, 0.0, 0.0, 0.0], 16.0);
+        let mut mixes = [([1.0, 0.0, 0.0, 0.0, 0.0], 2.0); H];
+        mixes[1] = ([0.0, 1.0, 0.0, 0.0, 0.0], 4.0);
         // Halfway between 10 s and 30 s: half of each, std halfway between 2 and 4 m/s.
         let (w, sd) = EnsemblePredictor::mix_at(&mixes, 20.0);
         assert!(
@@ -871,8 +872,8 @@ mod tests {
         w[1][1] = 1.0;
         w[2][2] = 1.0;
         // The descent's mix was scored with a 3 m/s error, the others with 1 m/s.
-        let mse = [1.0, 1.0, 9.0];
-        let mixes: [Mixes; CONTEXTS] = std::array::from_fn(|c| [(w[c], mse[c]); H]);
+        let sd = [1.0, 1.0, 3.0];
+        let mixes: [Mixes; CONTEXTS] = std::array::from_fn(|c| [(w[c], sd[c]); H]);
         let weights = StepWeights::ByContext {
             steps: 151,
             mixes: &mixes,
@@ -953,8 +954,8 @@ mod tests {
 
     #[test]
     fn constant_speed_fades_out_of_long_free_runs_when_a_model_has_a_share() {
-        let mut mixes = [([0.5, 0.3, 0.0, 0.2, 0.0], 4.0); H];
-        mixes[H - 1].1 = 9.0;
+        let mut mixes = [([0.5, 0.3, 0.0, 0.2, 0.0], 2.0); H];
+        mixes[H - 1].1 = 3.0;
         let longest = SCORED_HORIZONS_S[H - 1];
         // At the longest scored horizon the scored mix holds.
         assert_eq!(EnsemblePredictor::mix_at(&mixes, longest).0, mixes[H - 1].0);
