@@ -249,7 +249,7 @@ impl<I: Iterator<Item = (f64, f64)>> ContextAlong<I> {
     fn new(bins: I) -> Self {
         let mut bins = bins.peekable();
         // The first bin (holding s0) is on every path, wherever it starts.
-        let first = bins.next_if(|_| true);
+        let first = bins.next();
         let mut along = ContextAlong {
             bins,
             first_climb: None,
@@ -292,8 +292,8 @@ impl<I: Iterator<Item = (f64, f64)>> ContextAlong<I> {
 /// The candidates' runs mixed where they are on the road: at each step `k` (of `dt`) the mix
 /// takes every run's speed at the mix's own position, weighted by the step's weights, and
 /// integrates it (Heun: the speed at the Euler position, then the trapezoid). `run(c)` gives
-/// candidate `c`'s run; it is asked only once a step weighs `c`, so a candidate that only
-/// contexts the road never reaches would weigh is never simulated.
+/// candidate `c`'s run; it is asked only once a step weighs `c`, so a candidate wanted only by
+/// contexts the road ahead never reaches is never simulated.
 fn mix_by_position(
     run: impl Fn(usize) -> Option<Trajectory>,
     weights: StepWeights,
@@ -633,9 +633,6 @@ impl Predictor for EnsemblePredictor {
             (untrained_to_constant(w, trained), mse.sqrt())
         });
         let n = horizon.points();
-        let at: Vec<([f64; N], f64)> = (0..n)
-            .map(|k| Self::mix_at(&mixes, k as f64 * horizon.dt))
-            .collect();
         // Per context, its own mix at the horizons where it has the evidence, else the pooled.
         let by_context: Option<[Mixes; CONTEXTS]> = self.by_context.map(|by| {
             std::array::from_fn(|ctx| {
@@ -665,7 +662,12 @@ impl Predictor for EnsemblePredictor {
                 };
                 mix_by_position(run, weights, obs.t, obs.s, horizon.dt)
             }
-            None => mix_by_position(run, StepWeights::Pooled(&at), obs.t, obs.s, horizon.dt),
+            None => {
+                let at: Vec<([f64; N], f64)> = (0..n)
+                    .map(|k| Self::mix_at(&mixes, k as f64 * horizon.dt))
+                    .collect();
+                mix_by_position(run, StepWeights::Pooled(&at), obs.t, obs.s, horizon.dt)
+            }
         };
         // Recognised: the classifier's evidence is decisive, its candidate trained and holding
         // the mix at every scored horizon (the prediction is then the classifier's own).
