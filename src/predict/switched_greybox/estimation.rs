@@ -132,7 +132,13 @@ pub struct ModeModel {
 impl ModeModel {
     #[inline]
     pub fn accel(&self, alpha: f64, v: f64) -> f64 {
-        self.c0 + self.c1 * alpha + self.cp / v.max(1.0)
+        // Most models have no power term: skipping its division (0 / v adds nothing) takes it
+        // off the prediction's serial chain of steps.
+        if self.cp == 0.0 {
+            self.c0 + self.c1 * alpha
+        } else {
+            self.c0 + self.c1 * alpha + self.cp / v.max(1.0)
+        }
     }
 
     /// Pools segments; `power_term` allows the constant-power term when the data identify it.

@@ -50,6 +50,18 @@ impl SwitchedGreybox {
         };
         let vcc2 = m.v_cc * m.v_cc;
         let vdhsc2 = m.v_dhsc * m.v_dhsc;
+        // The speed of a squared speed. Most steps hold v_CC or v_DHSC, whose squares give them
+        // back exactly (sqrt(fl(x^2)) = x in binary floating point), so the square root, a long
+        // latency on these loops' serial chains, is needed only in between.
+        let speed = |e: f64| {
+            if e == vcc2 {
+                m.v_cc
+            } else if e == vdhsc2 {
+                m.v_dhsc
+            } else {
+                e.sqrt()
+            }
+        };
 
         // Forced-coast windows [start cell, peak cell] from the CC reference and the start rule.
         let mut windows: Vec<(usize, usize)> = Vec::new();
@@ -58,7 +70,8 @@ impl SwitchedGreybox {
             let mut k = lo;
             let mut prev_end = lo;
             while k < hi {
-                let ac = coast.accel(angle(k), e.sqrt());
+                let v = speed(e);
+                let ac = coast.accel(angle(k), v);
                 if e <= vcc2 + 1e-9 && ac > 0.0 {
                     // A downhill bump starts here (at v_CC, or below it after a climb): integrate
                     // free coasting to its peak (`w`). The bump ends where the speed the truck
@@ -117,7 +130,7 @@ impl SwitchedGreybox {
                     e = vcc2;
                     continue;
                 }
-                let up = e + 2.0 * a_max(k, e.sqrt()) * ds;
+                let up = e + 2.0 * a_max(k, v) * ds;
                 let down = e + 2.0 * ac * ds;
                 e = vcc2.clamp(down.min(up), up.max(down)).min(vdhsc2);
                 k += 1;
@@ -181,7 +194,7 @@ impl SwitchedGreybox {
             };
             // DHSC holds v_DHSC (never pushes a faster truck up to it).
             e_next = e_next.min(vdhsc2.max(e));
-            v = e_next.max(0.25).sqrt();
+            v = speed(e_next.max(0.25));
             s = cell_end;
             pos.push(s);
             vel.push(v);
@@ -320,6 +333,16 @@ mod tests {
             max_lead_s: 60.0,
         });
         p
+    }
+
+    #[test]
+    fn a_squared_speed_gives_the_speed_back_exactly() {
+        // `simulate` relies on this to skip square roots at v_CC and v_DHSC.
+        let mut x = 0.5f64;
+        while x < 60.0 {
+            assert_eq!((x * x).sqrt(), x, "{x}");
+            x = x * 1.000_123_4 + 1e-7;
+        }
     }
 
     #[test]
