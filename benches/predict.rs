@@ -74,13 +74,14 @@ fn observe_and_predict(c: &mut Criterion) {
         ("switched_arx", ControllerKind::Cc),
         ("switched_greybox", ControllerKind::Lacc),
         ("learned", ControllerKind::Lacc),
-        // `auto` (the default) is the ensemble, which runs every candidate; `classifier` two.
+        // `auto` (the default) is the ensemble, which runs every candidate; `classifier` two;
+        // `pooled` is `auto` without its per-context scores.
         ("classifier", ControllerKind::Lacc),
         ("auto", ControllerKind::Lacc),
         ("auto+prior", ControllerKind::Lacc),
         ("auto+prior", ControllerKind::Cc),
         ("ensemble", ControllerKind::Lacc),
-        ("contextual", ControllerKind::Lacc),
+        ("pooled", ControllerKind::Lacc),
     ] {
         let log = default_leader(&road, leader, 1);
         per_step_summary(name, leader, &road, &log, &horizon);

@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="LeadFollower" guid="{49b4307d-067b-529d-9f97-fd7d1e9bc95c}" description="Fuel-saving follower of a preceding truck: leader speed predictor plus MPC (or constant-gap ACC), from own GPS and radar to engine torque and brake demand" author="leadpredict contributors" version="0.1.0" license="MIT OR Apache-2.0" generationTool="leadpredict-fmu 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="LeadFollower" guid="{702160d0-50c6-5c34-9078-9e19319fe9a3}" description="Fuel-saving follower of a preceding truck: leader speed predictor plus MPC (or constant-gap ACC), from own GPS and radar to engine torque and brake demand" author="leadpredict contributors" version="0.1.0" license="MIT OR Apache-2.0" generationTool="leadpredict-fmu 0.1.0" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="LeadFollower" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="false" canSerializeFMUstate="false" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="1"><BaseUnit/></Unit>
@@ -41,7 +41,7 @@
       <String start="mpc"/>
     </ScalarVariable>
     <!-- index 6 -->
-    <ScalarVariable name="predictor" valueReference="4" description="Leader predictor: auto (an online mix of the CC and LACC predictors, the learned map and constant speed, weighted by their recent errors; it also names the leader&apos;s controller), classifier (the CC or LACC predictor of the controller it names), ensemble, contextual (auto with its scores kept per road context), learned, switched_arx, switched_greybox, arx or constant" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="predictor" valueReference="4" description="Leader predictor: auto (an online mix of the CC and LACC predictors, the learned map and constant speed, weighted by their recent errors on the road context ahead: level, climb or descent; it also names the leader&apos;s controller), pooled (auto with its errors pooled over the road contexts, the default before 2026-12-25), classifier (the CC or LACC predictor of the controller it names), ensemble, learned, switched_arx, switched_greybox, arx or constant (contextual is accepted as auto)" causality="parameter" variability="fixed" initial="exact">
       <String start="auto"/>
     </ScalarVariable>
     <!-- index 7 -->

@@ -4,7 +4,9 @@
 use std::sync::Arc;
 
 use leadpredict::control::{self, ControllerKind, SetSpeeds};
-use leadpredict::predict::{self, AutoPredictor, Horizon, Observation, Predictor};
+use leadpredict::predict::{
+    self, AutoPredictor, EnsemblePredictor, Horizon, Observation, Predictor,
+};
 use leadpredict::road::Road;
 use leadpredict::sensor::{SensorConfig, Sensors};
 use leadpredict::vehicle::{presets, Truck};
@@ -160,7 +162,8 @@ fn a_believed_but_untrained_predictor_gives_way_to_the_trained_one() {
 
 #[test]
 fn auto_is_the_ensemble_without_its_band_behind_leaders_it_recognises() {
-    // Behind our own CC and LACC leaders `auto` predicts what the ensemble predicts, names the
+    // Behind our own CC and LACC leaders `auto` predicts what the ensemble with the same
+    // per-context scores predicts (`pooled` likewise the plain ensemble), names the
     // controller like it, and drops the band where the classifier's evidence is decisive and its
     // predictor trained and holding the mix (the band's shrink cost fuel behind leaders the
     // classifier knows).
@@ -168,7 +171,7 @@ fn auto_is_the_ensemble_without_its_band_behind_leaders_it_recognises() {
     let h = Horizon::default();
     for (kind, seed) in [(ControllerKind::Cc, 3), (ControllerKind::Lacc, 4)] {
         let mut auto = predict::make("auto", road.clone()).unwrap();
-        let mut ensemble = predict::make("ensemble", road.clone()).unwrap();
+        let mut ensemble = EnsemblePredictor::new(road.clone()).with_contexts();
         assert_eq!(auto.name(), "auto");
         let (mut unbanded, mut right, mut total) = (0usize, 0usize, 0usize);
         for o in leader_samples(&road, kind, seed) {

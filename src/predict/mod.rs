@@ -245,13 +245,14 @@ pub trait Predictor: Send {
 pub type RoadMap = Arc<Road>;
 
 /// Names accepted by [`make`].
-pub const PREDICTOR_NAMES: [&str; 9] = [
+pub const PREDICTOR_NAMES: [&str; 10] = [
     "constant",
     "arx",
     "learned",
     "switched_arx",
     "switched_greybox",
     "auto",
+    "pooled",
     "ensemble",
     "classifier",
     "contextual",
@@ -273,7 +274,7 @@ pub fn make_with_prior(
     road: Arc<Road>,
     prior: impl FnOnce() -> Box<dyn Predictor>,
 ) -> Result<Box<dyn Predictor>, String> {
-    if matches!(name, "auto" | "ensemble" | "contextual") {
+    if matches!(name, "auto" | "pooled" | "ensemble" | "contextual") {
         build(name, road, Some(prior()))
     } else {
         let inner = build(name, road, None)?;
@@ -323,16 +324,16 @@ fn build(
         "learned" => Box::new(LearnedMap::new(road)),
         "switched_arx" => Box::new(SwitchedArx::new(road)),
         "switched_greybox" => Box::new(SwitchedGreybox::new(road)),
-        // `auto` is the ensemble without its band behind leaders the classifier recognises (issue
-        // 11: the classifier alone was up to 18 % worse than constant speed on held-out leaders).
-        "auto" => Box::new(with_prior(EnsemblePredictor::auto(road))),
+        // `auto` is the ensemble with its scores kept per road context (level, climb, descent
+        // ahead), without its band behind leaders the classifier recognises (issue 11: the
+        // classifier alone was up to 18 % worse than constant speed on held-out leaders).
+        // `contextual` is its name from before it became the default (session 17).
+        "auto" | "contextual" => {
+            Box::new(with_prior(EnsemblePredictor::auto(road).with_contexts()))
+        }
+        // The default until session 17: `auto` with its scores pooled over the road contexts.
+        "pooled" => Box::new(with_prior(EnsemblePredictor::auto(road).named_as("pooled"))),
         "ensemble" => Box::new(with_prior(EnsemblePredictor::new(road))),
-        // `auto` with its scores also kept per road context (level, climb, descent ahead).
-        "contextual" => Box::new(with_prior(
-            EnsemblePredictor::auto(road)
-                .named_as("contextual")
-                .with_contexts(),
-        )),
         "classifier" => Box::new(AutoPredictor::new(road)),
         _ => {
             return Err(format!(

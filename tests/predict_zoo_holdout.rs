@@ -1,7 +1,7 @@
-//! `contextual` (`auto` with its scores also kept per road context) on the held-out part of the
+//! `auto` (the ensemble with its scores kept per road context) on the held-out part of the
 //! leader zoo, the other makers' designs (PI, DP eco-driving, human): issue 11's acceptance for
 //! those logs, 60-150 s RMSE >= 30 % below constant speed in the median and never more than 2 %
-//! above it, and a thesis-mode NRMSE median >= 0.5.
+//! above it, and a thesis-mode NRMSE median >= 0.5 (`pooled`, the default before, reaches 0.48).
 
 use std::path::Path;
 
@@ -9,7 +9,7 @@ use leadpredict::cmd::zoo::{self, ZooArgs};
 use leadpredict::generalization::{self, GeneralizationArgs, Part};
 
 #[test]
-fn contextual_meets_issue_11_on_the_held_out_zoo_leaders_of_other_designs() {
+fn auto_meets_issue_11_on_the_held_out_zoo_leaders_of_other_designs() {
     let dir = tempfile::tempdir().unwrap();
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     zoo::run(&ZooArgs {
@@ -21,7 +21,7 @@ fn contextual_meets_issue_11_on_the_held_out_zoo_leaders_of_other_designs() {
     .unwrap();
     let study = generalization::run(&GeneralizationArgs {
         part: Part::Holdout,
-        predictors: vec!["contextual".into()],
+        predictors: vec!["auto".into()],
         train_until: 1200.0,
         limit: None,
         write_logs: None,
