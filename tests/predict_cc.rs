@@ -166,6 +166,8 @@ fn memory_stays_bounded_on_long_drives_with_any_sample_rate() {
 #[test]
 fn factory_knows_the_names_and_rejects_others() {
     let road = road();
+    // Each predictor carries the name it was asked for, also `contextual`, which is `auto` under
+    // its name from before session 17, and `pooled`, the default before.
     for name in predict::PREDICTOR_NAMES {
         assert_eq!(predict::make(name, road.clone()).unwrap().name(), name);
     }
