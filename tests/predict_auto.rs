@@ -163,7 +163,7 @@ fn a_believed_but_untrained_predictor_gives_way_to_the_trained_one() {
 #[test]
 fn auto_is_the_ensemble_without_its_band_behind_leaders_it_recognises() {
     // Behind our own CC and LACC leaders `auto` predicts what the ensemble with the same
-    // per-context scores predicts (`pooled` likewise the plain ensemble), names the
+    // per-context scores predicts, names the
     // controller like it, and drops the band where the classifier's evidence is decisive and its
     // predictor trained and holding the mix (the band's shrink cost fuel behind leaders the
     // classifier knows).

@@ -441,9 +441,9 @@ impl EnsemblePredictor {
     /// the zoo's other designs the pooled scores let the candidate best on the level stretches
     /// (most of the road) hold the mix up climbs and down descents where it fails; `study
     /// generalization --predictors pooled,auto` on the tune part, other designs: thesis
-    /// NRMSE median 0.498 -> 0.595. `auto` since session 17. Each point's band is its context's too (the errors up a
-    /// climb or down a descent are not those of the level road): on the tune part, other
-    /// designs, within 2 std 91 -> 93 % (Gaussian errors: 95 %).
+    /// NRMSE median 0.498 -> 0.595 (`auto` since session 17). Each point's band is its
+    /// context's too (the errors up a climb or down a descent are not those of the level road):
+    /// on the tune part, other designs, within 2 std 91 -> 93 % (Gaussian errors: 95 %).
     pub fn with_contexts(mut self) -> Self {
         self.by_context = Some(Default::default());
         self

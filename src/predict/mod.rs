@@ -327,13 +327,13 @@ fn build(
         // `auto` is the ensemble with its scores kept per road context (level, climb, descent
         // ahead), without its band behind leaders the classifier recognises (issue 11: the
         // classifier alone was up to 18 % worse than constant speed on held-out leaders).
-        // `contextual` (the same, under its name from before it became the default in session 17).
-        "auto" => Box::new(with_prior(EnsemblePredictor::auto(road).with_contexts())),
-        "contextual" => Box::new(with_prior(
-            EnsemblePredictor::auto(road)
-                .with_contexts()
-                .named_as("contextual"),
-        )),
+        // `contextual` is the same under its name from before it became the default (session 17).
+        "auto" | "contextual" => {
+            let name = if name == "auto" { "auto" } else { "contextual" };
+            Box::new(with_prior(
+                EnsemblePredictor::auto(road).with_contexts().named_as(name),
+            ))
+        }
         // The default until session 17: `auto` with its scores pooled over the road contexts.
         "pooled" => Box::new(with_prior(EnsemblePredictor::auto(road).named_as("pooled"))),
         "ensemble" => Box::new(with_prior(EnsemblePredictor::new(road))),
