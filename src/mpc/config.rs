@@ -86,11 +86,16 @@ pub struct MpcConfig {
     /// prediction. The economic cost always uses the prediction.
     pub robust_horizon_s: f64,
     pub robust_min_decel_mps2: f64,
-    /// How far a predicted speed change is trusted against the predictor's uncertainty band
-    /// (`Trajectory::std`, only the ensemble gives one): the change from the leader's speed now
-    /// is scaled by `d^2 / (d^2 + band_shrink std^2)`, so a change inside the band fades towards
-    /// the constant-speed prediction (see `mpc::band`). 0: use the prediction as it is.
-    pub band_shrink: f64,
+    /// How far a predicted slowdown is trusted against the predictor's uncertainty band
+    /// (`Trajectory::std`, only the ensemble gives one): the change d < 0 from the leader's speed
+    /// now is scaled by `d^2 / (d^2 + band_shrink_fall std^2)`, so a change inside the band fades
+    /// towards the constant-speed prediction (see `mpc::band`). 0: use it as it is.
+    pub band_shrink_fall: f64,
+    /// The same for a predicted speed-up (d > 0). Larger than for slowdowns because a false
+    /// speed-up costs more: the follower pulls for it and brakes the bought speed away when
+    /// the gap closes, while after a false slowdown it only pulls again what it coasted
+    /// (`mpc::band`).
+    pub band_shrink_rise: f64,
     /// Deceleration when the target is lost for longer than the hold at close range [m/s^2].
     pub lost_target_decel_mps2: f64,
     /// Deceleration to a stop while the radar reports itself blind and no leader is tracked
@@ -156,7 +161,8 @@ impl Default for MpcConfig {
             brake_reaction_s: 0.4,
             robust_horizon_s: 4.0,
             robust_min_decel_mps2: 0.3,
-            band_shrink: 1.0,
+            band_shrink_fall: 0.0,
+            band_shrink_rise: 3.0,
             lost_target_decel_mps2: 0.5,
             blind_decel_mps2: 2.0,
             lost_far_gap_m: 100.0,
@@ -260,7 +266,8 @@ impl MpcConfig {
             ("brake_reaction_s", self.brake_reaction_s),
             ("robust_horizon_s", self.robust_horizon_s),
             ("robust_min_decel_mps2", self.robust_min_decel_mps2),
-            ("band_shrink", self.band_shrink),
+            ("band_shrink_fall", self.band_shrink_fall),
+            ("band_shrink_rise", self.band_shrink_rise),
             ("lost_target_decel_mps2", self.lost_target_decel_mps2),
             ("blind_decel_mps2", self.blind_decel_mps2),
             ("lost_far_gap_m", self.lost_far_gap_m),
@@ -340,11 +347,11 @@ mod tests {
     #[test]
     fn a_negative_band_shrink_is_refused_with_its_name() {
         let bad = MpcConfig {
-            band_shrink: -1.0,
+            band_shrink_rise: -1.0,
             ..MpcConfig::default()
         };
         let e = bad.validate().unwrap_err().to_string();
-        assert!(e.contains("band_shrink"), "{e}");
+        assert!(e.contains("band_shrink_rise"), "{e}");
         assert!(MpcConfig::default().validate().is_ok());
     }
 }

@@ -5,7 +5,7 @@ use crate::follow::FollowerInput;
 use crate::predict::Trajectory;
 use crate::vehicle::Truck;
 
-use super::band::shrink_towards_constant;
+use super::band::{shrink_towards_constant, Shrink};
 use super::drivable::cap_to_truck_reach;
 use super::plan::sample_trajectory;
 use super::qp::QpInstance;
@@ -32,7 +32,11 @@ impl MpcFollower {
         }
         let seen = self.last_seen?;
         // Where the prediction is unsure its speed changes fade towards constant speed.
-        let traj = shrink_towards_constant(traj, seen.obs.v.max(0.0), self.config.band_shrink);
+        let shrink = Shrink {
+            fall: self.config.band_shrink_fall,
+            rise: self.config.band_shrink_rise,
+        };
+        let traj = shrink_towards_constant(traj, seen.obs.v.max(0.0), shrink);
         // No faster than a truck like this one can drive (a promise of a leader running away
         // up a climb buys a run-up: module `drivable`).
         let traj = cap_to_truck_reach(traj, &self.leader_model, &self.road);
