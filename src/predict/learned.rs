@@ -15,6 +15,17 @@
 //! set speed is the kernel mode of the speeds observed on level road (trucks spend most time at
 //! it there; on a long climb a heavy truck crawls at its power limit, a sharper peak than its
 //! cruise speed).
+//!
+//! The map is one law for the whole road, fitted on the hills seen so far; a leader may hold
+//! more (or less) speed up this climb than that law says (its power at this speed, a gear it
+//! keeps). So the free run adds the map's mean error over the newest half minute, measured and
+//! applied only on the stretch of one grade where it was seen (offset-free prediction, as a
+//! disturbance observer gives an MPC). And it starts from the newest samples' local line, not
+//! their mean, which lags an accelerating leader. On the zoo's tune logs behind `auto`
+//! (`ZOO_SPLIT=tune ZOO_ROADS='long_haul|hilly' scripts/zoo-compare.sh`) the mean saving against
+//! constant speed went 0.505 % -> 0.522 % (the local error; 20 or 60 rows or a 1 % band gave
+//! 0.519-0.523 %, a 0.1 m/s^2 cap 0.509 %) -> 0.571 % (the line's start; over 8 samples
+//! 0.554 %).
 
 mod prior;
 
@@ -79,6 +90,19 @@ const RANGE_SLACK_DOWN: f64 = 3.0;
 const LEVEL_GRADE: f64 = 0.005;
 /// Level rows needed before the set speed is estimated from them alone (two minutes).
 const LEVEL_ROWS: usize = 120;
+/// Newest rows whose mean residual against the fitted map is the map's local error [rows]:
+/// long enough that the smoothed radar noise averages to about 0.005 m/s^2, short enough to be
+/// all on one grade of a hill.
+const LOCAL_ERROR_ROWS: usize = 30;
+/// The local error is measured only where those rows' grades under the truck span at most this,
+/// and added to the free run only while the predicted grade stays this close to their mean
+/// [fraction]: it is the map's error at this grade (a leader that holds more speed up this
+/// climb than the map learned on others), not a law for the next hill.
+const LOCAL_ERROR_GRADE_BAND: f64 = 0.005;
+/// Largest local error added [m/s^2]: above a mis-learned climb equilibrium's (a 38 t CC
+/// leader holding 20.1 m/s up 3.1 % where the map settled at 19.3 m/s: 0.03-0.045 m/s^2), well
+/// below a gear shift's dip, so one surprise does not steer the whole horizon.
+const LOCAL_ERROR_MAX: f64 = 0.05;
 
 /// Grade-dependent inputs of one row, computed once when it is observed.
 #[derive(Debug, Clone, Copy)]
@@ -237,6 +261,70 @@ impl LearnedMap {
         }
     }
 
+    /// The map's mean error over the newest [`LOCAL_ERROR_ROWS`] rows and the grade they lie on, if
+    /// they lie on one grade: offset-free prediction, as a disturbance observer gives an MPC.
+    fn local_error(&self, f: &Fitted) -> Option<(f64, f64)> {
+        if self.rows.len() < LOCAL_ERROR_ROWS {
+            return None;
+        }
+        let newest = self.rows.iter().rev().take(LOCAL_ERROR_ROWS);
+        let (lo, hi) = newest
+            .clone()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), r| {
+                (lo.min(r.grades.here), hi.max(r.grades.here))
+            });
+        if hi - lo > LOCAL_ERROR_GRADE_BAND {
+            return None;
+        }
+        let residual: f64 = newest
+            .map(|r| r.dv_next - f.theta.dot(&features(r.v, f.v_set, &r.grades)))
+            .sum::<f64>()
+            / LOCAL_ERROR_ROWS as f64;
+        Some((
+            residual.clamp(-LOCAL_ERROR_MAX, LOCAL_ERROR_MAX),
+            0.5 * (lo + hi),
+        ))
+    }
+
+    /// The map free-run along the road from the newest smoothed speed, with `local` (the map's
+    /// error and the grade it was measured on) added wherever the road keeps that grade.
+    fn free_run(&self, horizon: &Horizon, mut local: Option<(f64, f64)>) -> Trajectory {
+        let Some(obs) = self.last else {
+            return Trajectory::default();
+        };
+        let Some(f) = self.fitted.as_ref().filter(|_| self.is_trained()) else {
+            return ConstantSpeed::from_observation(&obs, horizon);
+        };
+        // Start from the newest samples' local line at the newest time: the radar noise of one
+        // sample would otherwise persist over the whole horizon, and a plain mean lags an
+        // accelerating leader by half its span.
+        let v0 = super::current_speed(self.recent.iter()).unwrap_or(obs.v);
+        let road: &Road = &self.road;
+        let mut v = v0;
+        let mut grades = Grades::at(road, obs.s, v0);
+        integrate(obs.t, obs.s, v0, 1.0, horizon, |s_prev, k| {
+            // The previews average 20-60 s of road and move little in a few seconds: refreshed
+            // every PREVIEW_REFRESH steps, the grade under the truck every step.
+            if k % PREVIEW_REFRESH == 0 {
+                grades = Grades::at(road, s_prev, v);
+            } else {
+                grades.here = road.mean_grade(s_prev - GRADE_HALF_M, s_prev + GRADE_HALF_M);
+            }
+            let mut dv = f.theta.dot(&features(v, f.v_set, &grades));
+            // Only on the stretch where it was measured: once the road leaves that grade the
+            // next stretch of it is another hill (a thesis-mode free run meets many).
+            if let Some((error, grade)) = local {
+                if (grades.here - grade).abs() <= LOCAL_ERROR_GRADE_BAND {
+                    dv += error;
+                } else {
+                    local = None;
+                }
+            }
+            v = (v + dv.clamp(-MAX_ACCEL, MAX_ACCEL)).clamp(f.v_lo, f.v_hi);
+            v
+        })
+    }
+
     /// The estimated set speed [m/s], once fitted.
     pub fn set_speed(&self) -> Option<f64> {
         self.fitted.as_ref().map(|f| f.v_set)
@@ -268,31 +356,8 @@ impl Predictor for LearnedMap {
     }
 
     fn predict(&self, horizon: &Horizon) -> Trajectory {
-        let Some(obs) = self.last else {
-            return Trajectory::default();
-        };
-        let Some(f) = self.fitted.as_ref().filter(|_| self.is_trained()) else {
-            return ConstantSpeed::from_observation(&obs, horizon);
-        };
-        // Start from the smoothed speed of the newest samples: the radar noise of one sample
-        // would otherwise persist over the whole horizon.
-        let n = self.recent.len().min(SMOOTH_HALF + 1);
-        let v0 = self.recent.iter().rev().take(n).map(|o| o.v).sum::<f64>() / n as f64;
-        let road: &Road = &self.road;
-        let mut v = v0;
-        let mut grades = Grades::at(road, obs.s, v0);
-        integrate(obs.t, obs.s, v0, 1.0, horizon, |s_prev, k| {
-            // The previews average 20-60 s of road and move little in a few seconds: refreshed
-            // every PREVIEW_REFRESH steps, the grade under the truck every step.
-            if k % PREVIEW_REFRESH == 0 {
-                grades = Grades::at(road, s_prev, v);
-            } else {
-                grades.here = road.mean_grade(s_prev - GRADE_HALF_M, s_prev + GRADE_HALF_M);
-            }
-            let dv = f.theta.dot(&features(v, f.v_set, &grades));
-            v = (v + dv.clamp(-MAX_ACCEL, MAX_ACCEL)).clamp(f.v_lo, f.v_hi);
-            v
-        })
+        let local = self.fitted.as_ref().and_then(|f| self.local_error(f));
+        self.free_run(horizon, local)
     }
 
     fn is_trained(&self) -> bool {
@@ -324,13 +389,22 @@ mod tests {
     /// A leader no predictor here models: it pulls to 22 m/s with gain 0.05 /s and loses
     /// 0.2 m/s^2 per % of grade above 1 %, 1 s samples without noise.
     fn drive(road: &Road, seconds: usize) -> Vec<Observation> {
+        drive_losing(road, seconds, |_| 20.0)
+    }
+
+    /// As [`drive`], losing `climb_loss(s)` m/s^2 per unit of grade above 1 % at `s`.
+    fn drive_losing(
+        road: &Road,
+        seconds: usize,
+        climb_loss: impl Fn(f64) -> f64,
+    ) -> Vec<Observation> {
         let (mut s, mut v) = (road.start(), 22.0);
         (0..seconds)
             .map(|k| {
                 let o = Observation { t: k as f64, s, v };
                 let g = road.grade(s);
-                let dv =
-                    0.05 * (22.0 - v) - 20.0 * (g - 0.01).max(0.0) + 10.0 * (-g - 0.01).max(0.0);
+                let dv = 0.05 * (22.0 - v) - climb_loss(s) * (g - 0.01).max(0.0)
+                    + 10.0 * (-g - 0.01).max(0.0);
                 s += v + 0.5 * dv;
                 v += dv;
                 o
@@ -392,5 +466,56 @@ mod tests {
         assert!(e_model < 0.25 * e_const, "{e_model} vs {e_const}");
         let v_set = p.set_speed().unwrap();
         assert!((v_set - 22.0).abs() < 0.5, "{v_set}");
+    }
+
+    #[test]
+    fn the_local_error_holds_the_climb_speed_of_a_leader_stronger_than_the_map_learned() {
+        // Twelve 3 % hills to learn on, then a 4 km climb of the same grade that the leader
+        // takes losing 18 instead of 20 m/s^2 per unit grade above 1 %: its climb speed is
+        // 22 - 0.36 / 0.05 = 14.8 m/s where the map learned 22 - 0.4 / 0.05 = 14 m/s.
+        let road = Arc::new(
+            RoadBuilder::new("hills then a long climb", 10.0)
+                .flat(1000.0)
+                .hills(12, 1000.0, 0.03, 1500.0)
+                .ramp(4000.0, 0.03)
+                .flat(3000.0)
+                .build(),
+        );
+        let climb_from = 1000.0 + 12.0 * 3500.0;
+        let obs = drive_losing(&road, 4000, |s| if s >= climb_from { 18.0 } else { 20.0 });
+        let mut p = LearnedMap::new(road.clone());
+        let h = Horizon {
+            length_s: 60.0,
+            dt: 1.0,
+        };
+        let first_on_climb = obs.iter().position(|o| o.s >= climb_from).unwrap();
+        // 100 s up the climb the leader is within 0.1 m/s of its climb speed (time constant
+        // 20 s) and the 60 s ahead are still on it (14.8 m/s x 160 s < 4 km).
+        let at = first_on_climb + 100;
+        for o in &obs[..=at] {
+            p.observe(o);
+        }
+        let truth = obs[at + 60].v;
+        assert!((truth - 14.8).abs() < 0.1, "{truth}");
+        let with = p.predict(&h).v[60];
+        let without = p.free_run(&h, None).v[60];
+        // Without it the map takes the leader down towards the 14 m/s it learned (ridge keeps
+        // it off that somewhat); with it the prediction keeps the climb speed the leader shows,
+        // to a fraction of the map's own error.
+        assert!(truth - without > 0.3, "without {without}, truth {truth}");
+        assert!(
+            (with - truth).abs() < 0.25 * (truth - without),
+            "with {with}, without {without}, truth {truth}"
+        );
+        // On level road after the climb the error measured on it is not applied.
+        let mut q = LearnedMap::new(road.clone());
+        let level = obs.iter().position(|o| o.s >= climb_from + 4000.0).unwrap() + 60;
+        for o in &obs[..=level] {
+            q.observe(o);
+        }
+        let f = q.fitted.as_ref().unwrap();
+        assert!(q
+            .local_error(f)
+            .is_none_or(|(_, grade)| grade.abs() < LOCAL_ERROR_GRADE_BAND));
     }
 }

@@ -65,6 +65,26 @@ pub struct Observation {
     pub v: f64,
 }
 
+/// Samples of the local line that takes the radar noise off the current speed: 5 s of an
+/// acceleration of at most a few tenths of m/s^2, over which a line is a good local model.
+pub const CURRENT_SPEED_SAMPLES: usize = 5;
+
+/// The speed now with the radar noise reduced: the least-squares line through the newest
+/// [`CURRENT_SPEED_SAMPLES`] of `oldest_first` at the newest time (a plain mean would lag an
+/// accelerating leader by half its span); the newest speed with fewer than 3, None without any.
+pub fn current_speed<'a, I>(oldest_first: I) -> Option<f64>
+where
+    I: DoubleEndedIterator<Item = &'a Observation> + Clone,
+{
+    let last = oldest_first.clone().next_back()?;
+    let newest = oldest_first.rev().take(CURRENT_SPEED_SAMPLES);
+    if newest.clone().count() < 3 {
+        return Some(last.v);
+    }
+    let line = crate::sysid::stats::LsLine::fit(newest.map(|o| (o.t - last.t, o.v)))?;
+    Some(line.at(0.0))
+}
+
 impl Observation {
     /// Whether time, position and speed are all finite (a predictor ignores any other sample).
     pub fn is_finite(&self) -> bool {
@@ -355,6 +375,34 @@ fn build(
 mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn the_current_speed_does_not_lag_an_accelerating_leader_and_averages_the_noise() {
+        // 0.3 m/s^2 from 20 m/s, 1 s samples: the line through the newest five ends on the
+        // newest speed, where their mean lags it by 2 s (0.6 m/s).
+        let obs: Vec<Observation> = (0..8)
+            .map(|k| Observation {
+                t: k as f64,
+                s: 0.0,
+                v: 20.0 + 0.3 * k as f64,
+            })
+            .collect();
+        let v = current_speed(obs.iter()).unwrap();
+        assert!((v - obs[7].v).abs() < 1e-9, "{v}");
+        // Alternating +-0.1 m/s of noise on a level speed: the line's end is 0.02 m/s off, where
+        // the newest sample alone is 0.1 m/s off.
+        let noisy: Vec<Observation> = (0..8)
+            .map(|k| Observation {
+                t: k as f64,
+                s: 0.0,
+                v: 22.0 + if k % 2 == 0 { 0.1 } else { -0.1 },
+            })
+            .collect();
+        assert!((current_speed(noisy.iter()).unwrap() - 22.0).abs() < 0.05);
+        // Fewer than three samples: the newest; none: none.
+        assert_eq!(current_speed(obs[..2].iter()), Some(obs[1].v));
+        assert_eq!(current_speed([].iter()), None);
+    }
 
     /// The cursor walks to the interval a binary search finds, whichever way the queries move
     /// (the ensemble's Euler query can lie ahead of the next step's), repeated knots included.
