@@ -317,7 +317,7 @@ fn hilly20_predictor_followers_use_less_fuel_than_constant_speed_over_three_seed
     // Issue 12's string-stability rule behind our own MPC trucks: no follower of an MPC truck
     // (p1_2, p2_2, p2_3; p3_1 sees a cut-in) brakes more than 1.3x its leader. With `learned`
     // behind MPC trucks 4 of these 9 were over (up to 1.38x, `leadpredict-sumo paired`); behind
-    // the CC/LACC leaders, and under `paired`'s SUMO seeds, one follower of 49 is still over on
+    // the CC/LACC leaders, and under `paired`'s SUMO seeds, one follower of 50 is still over on
     // 10 seeds (README's acceptance table), so those are not asserted.
     for (seed, rule) in (1..).zip(&behind_mpc) {
         eprintln!("seed {seed}, followers of MPC trucks: {rule:?}");
