@@ -298,7 +298,7 @@ impl LearnedMap {
         // Start from the newest samples' local line at the newest time: the radar noise of one
         // sample would otherwise persist over the whole horizon, and a plain mean lags an
         // accelerating leader by half its span.
-        let v0 = super::current_speed(self.recent.iter()).unwrap_or(obs.v);
+        let v0 = super::current_speed(self.recent.iter().map(|o| (o.t, o.v))).unwrap_or(obs.v);
         let road: &Road = &self.road;
         let mut v = v0;
         let mut grades = Grades::at(road, obs.s, v0);

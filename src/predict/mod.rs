@@ -70,18 +70,19 @@ pub struct Observation {
 pub const CURRENT_SPEED_SAMPLES: usize = 5;
 
 /// The speed now with the radar noise reduced: the least-squares line through the newest
-/// [`CURRENT_SPEED_SAMPLES`] of `oldest_first` at the newest time (a plain mean would lag an
-/// accelerating leader by half its span); the newest speed with fewer than 3, None without any.
-pub fn current_speed<'a, I>(oldest_first: I) -> Option<f64>
+/// [`CURRENT_SPEED_SAMPLES`] of the samples `(t, v)`, oldest first, at the newest time (a plain
+/// mean would lag an accelerating leader by half its span); the newest speed with fewer than 3,
+/// None without any.
+pub fn current_speed<I>(oldest_first: I) -> Option<f64>
 where
-    I: DoubleEndedIterator<Item = &'a Observation> + Clone,
+    I: DoubleEndedIterator<Item = (f64, f64)> + Clone,
 {
-    let last = oldest_first.clone().next_back()?;
+    let (t_last, v_last) = oldest_first.clone().next_back()?;
     let newest = oldest_first.rev().take(CURRENT_SPEED_SAMPLES);
     if newest.clone().count() < 3 {
-        return Some(last.v);
+        return Some(v_last);
     }
-    let line = crate::sysid::stats::LsLine::fit(newest.map(|o| (o.t - last.t, o.v)))?;
+    let line = crate::sysid::stats::LsLine::fit(newest.map(|(t, v)| (t - t_last, v)))?;
     Some(line.at(0.0))
 }
 
@@ -387,7 +388,7 @@ mod tests {
                 v: 20.0 + 0.3 * k as f64,
             })
             .collect();
-        let v = current_speed(obs.iter()).unwrap();
+        let v = current_speed(obs.iter().map(|o| (o.t, o.v))).unwrap();
         assert!((v - obs[7].v).abs() < 1e-9, "{v}");
         // Alternating +-0.1 m/s of noise on a level speed: the line's end is 0.02 m/s off, where
         // the newest sample alone is 0.1 m/s off.
@@ -398,10 +399,13 @@ mod tests {
                 v: 22.0 + if k % 2 == 0 { 0.1 } else { -0.1 },
             })
             .collect();
-        assert!((current_speed(noisy.iter()).unwrap() - 22.0).abs() < 0.05);
+        assert!((current_speed(noisy.iter().map(|o| (o.t, o.v))).unwrap() - 22.0).abs() < 0.05);
         // Fewer than three samples: the newest; none: none.
-        assert_eq!(current_speed(obs[..2].iter()), Some(obs[1].v));
-        assert_eq!(current_speed([].iter()), None);
+        assert_eq!(
+            current_speed(obs[..2].iter().map(|o| (o.t, o.v))),
+            Some(obs[1].v)
+        );
+        assert_eq!(current_speed(std::iter::empty()), None);
     }
 
     /// The cursor walks to the interval a binary search finds, whichever way the queries move

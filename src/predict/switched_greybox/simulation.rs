@@ -16,9 +16,6 @@ const EXTRA_LENGTH_M: f64 = 100.0;
 /// Samples of the recent acceleration that tells coasting from the full-load recovery (8 s: the
 /// slope's noise is sigma / sqrt(sum (t - mean t)^2) = sigma / 6.5 s^-1).
 const COAST_DETECT_SAMPLES: usize = 8;
-/// Samples of the local linear fit that reduces the radar noise of the current speed (5 s of
-/// an acceleration at most a few tenths of m/s^2, so the line is a good local model).
-const CURRENT_SPEED_SAMPLES: usize = 5;
 
 impl SwitchedGreybox {
     /// Predicted speed on a distance grid from `(s0, v0)` over at least `length_m`:
@@ -276,18 +273,8 @@ impl SwitchedGreybox {
     /// Current speed with the radar noise reduced: local linear fit over the last samples.
     pub(super) fn current_speed(&self) -> Option<(f64, f64, f64)> {
         let last = self.history.back()?;
-        let n = self.history.len().min(CURRENT_SPEED_SAMPLES);
-        if n < 3 {
-            return Some((last.t, last.s, last.v));
-        }
-        let line = LsLine::fit(
-            self.history
-                .iter()
-                .rev()
-                .take(n)
-                .map(|q| (q.t - last.t, q.v)),
-        )?;
-        Some((last.t, last.s, line.at(0.0)))
+        let v = crate::predict::current_speed(self.history.iter().map(|q| (q.t, q.v)))?;
+        Some((last.t, last.s, v))
     }
 }
 
