@@ -6,6 +6,7 @@
 #   ZOO_ROADS = long_haul (default)         a regular expression on the road file names, e.g.
 #               'long_haul|hilly' (the regional road is 26 km: shorter than the 1200 s training)
 #   ZOO_MPC   = TOML lines for an `[mpc]` table, e.g. 'band_fallback = false'
+#   LEADPREDICT = the binary (default: target/release/leadpredict, built here)
 #   ZOO_COMPARE = TOML lines for a `[compare]` table, e.g. 'perfect_reach_s = 30' (the perfect
 #               column is then an oracle that knows the leader only that far ahead)
 # Writes the zoo (leadpredict zoo), one scenario per (leader, predictor) built from
@@ -21,8 +22,12 @@ predictors=("$@")
 split="${ZOO_SPLIT:-holdout}"
 roads="${ZOO_ROADS:-long_haul}"
 case "$split" in tune | holdout) ;; *) echo "ZOO_SPLIT must be tune or holdout, got '$split'" >&2; exit 2 ;; esac
-cargo build --release -q
-bin="${CARGO_TARGET_DIR:-target}/release/leadpredict"
+if [ -z "${LEADPREDICT:-}" ]; then
+  cargo build --release -q
+  bin="${CARGO_TARGET_DIR:-target}/release/leadpredict"
+else
+  bin="$LEADPREDICT"
+fi
 mkdir -p "$out"
 "$bin" zoo --out "$out/zoo" >/dev/null
 # zoo.csv: log, road, ..., split. The VECTO roads are bundled, the synthetic ones written beside the logs.
@@ -56,7 +61,9 @@ c, q, f = (m[k] for k in ("constant", "predictor", "perfect"))
 print("%-40s %-9s %9.3f %9.3f %9.3f %7.2f%% %7.2f%% %8.2f %6.3f %6.3f %7.2f %4d" % (
     sys.argv[2], sys.argv[3], c["fuel_kg"], q["fuel_kg"], f["fuel_kg"],
     100 * q["fuel_saving_vs_constant"], 100 * f["fuel_saving_vs_constant"],
-    r["savings_fraction_of_perfect"], q["prediction_rmse_mps"], c["prediction_rmse_mps"],
+    # None where perfect information saves nothing (the follower lost its leader before the test period)
+    float("nan") if r["savings_fraction_of_perfect"] is None else r["savings_fraction_of_perfect"],
+    q["prediction_rmse_mps"], c["prediction_rmse_mps"],
     min(x["min_gap_m"] for x in m.values()), sum(x["collisions"] for x in m.values())))
 PY
   done

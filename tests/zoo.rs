@@ -446,3 +446,28 @@ fn the_generalization_study_reads_a_zoo_by_part_and_names_a_bad_index_line() {
         "{err}"
     );
 }
+
+/// Every log of the zoo is replayable (`[leader] log`, which refuses recording gaps): the
+/// recording truck has more power per mass than any zoo truck, so it keeps the leader within
+/// radar range up every climb. With a 40 t recorder, 6 of the 40 logs lost their leader for
+/// 94-866 s behind lighter trucks and dropped out of the closed-loop validation.
+#[test]
+fn every_zoo_log_is_recorded_without_gaps_and_replays() {
+    use leadpredict::cmd::zoo::{self, ZooArgs};
+    let dir = tempfile::tempdir().unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let entries = zoo::run(&ZooArgs {
+        out: dir.path().to_path_buf(),
+        roads: root.join("scenarios/roads"),
+        seed: 1,
+        per_cell: 2,
+    })
+    .unwrap();
+    assert!(entries.len() >= 30, "{}", entries.len());
+    for e in &entries {
+        let path = dir.path().join(&e.log);
+        if let Err(err) = leadpredict::replay::load(&path) {
+            panic!("{}: {err:#}", e.log);
+        }
+    }
+}

@@ -9,7 +9,8 @@
 //! varied by -15..+15 % and -15..+20 %, and its design's parameters drawn from wide ranges; all drawn
 //! from a generator seeded by `--seed` and the log name, so the set is reproducible. The log is
 //! the leader as the radar of an ACC truck 24 m behind saw it (`leader_log.csv` of `simulate`), plus
-//! the leader's `gear`.
+//! the leader's `gear`. The recording truck has more power per mass than any zoo truck
+//! (`observer_truck`), so no log has gaps and every log replays.
 //!
 //! The split: in every (design, road) cell the trucks alternate between `tune` and `holdout`,
 //! starting from a parity given by a hash of the cell's name, so about half of the logs are in each
@@ -36,6 +37,8 @@ use crate::vehicle::presets;
 /// The observer's gap [m] and the log period [s], as in the bundled scenarios.
 const OBSERVER_GAP_M: f64 = 24.0;
 const LOG_DT_S: f64 = 1.0;
+/// Masses of the zoo trucks [kg].
+const MASS_RANGE_KG: (f64, f64) = (25_000.0, 60_000.0);
 const DT_S: f64 = 0.1;
 /// Shift traction interruption of every zoo truck [s] (AMTs: about 1 s).
 const SHIFT_INTERRUPTION_S: f64 = 1.0;
@@ -156,7 +159,8 @@ struct Draw {
 fn draw(model: LeaderModel, road_file: &str, log: String, split: &'static str, seed: u64) -> Draw {
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ fnv1a(&log));
     let mut p = presets::vecto40t();
-    p.mass_kg = (rng.gen_range(25.0..60.0f64) * 10.0).round() * 100.0;
+    p.mass_kg =
+        (rng.gen_range(MASS_RANGE_KG.0 / 1e3..MASS_RANGE_KG.1 / 1e3) * 10.0).round() * 100.0;
     p.service_brake_max_force_n = 0.6 * p.mass_kg * p.g;
     p.cd_a_m2 *= rng.gen_range(0.85..1.15);
     p.c_r *= rng.gen_range(0.85..1.2);
@@ -227,6 +231,18 @@ fn draw(model: LeaderModel, road_file: &str, log: String, split: &'static str, s
     }
 }
 
+/// The recording truck: a vecto40t loaded to the zoo's lightest mass, so that it has more power
+/// per mass than any truck it records and keeps it in radar range up every climb. The radar
+/// readings, and so the log, do not depend on the observer's own motion while it sees the leader;
+/// with the 40 t observer, 5 logs lost the leader for 94-866 s behind lighter trucks, and a
+/// replayed leader must be recorded without gaps.
+fn observer_truck() -> crate::vehicle::TruckParams {
+    let mut p = presets::vecto40t();
+    p.mass_kg = MASS_RANGE_KG.0;
+    p.service_brake_max_force_n = 0.6 * p.mass_kg * p.g;
+    p
+}
+
 /// Drives one zoo truck with an ACC observer behind it and writes its log.
 fn drive(d: &Draw, road: &Road, out: &Path, seed: u64) -> anyhow::Result<()> {
     let distance_m = road.end() - road.start() - OBSERVER_GAP_M;
@@ -246,7 +262,7 @@ fn drive(d: &Draw, road: &Road, out: &Path, seed: u64) -> anyhow::Result<()> {
         |_| {},
     );
     let start = FollowerStart {
-        params: presets::vecto40t(),
+        params: observer_truck(),
         gap_m: OBSERVER_GAP_M,
         v0: d.speeds.v_cc,
         control_dt: 1.0,
