@@ -68,3 +68,34 @@ print("%-40s %-9s %9.3f %9.3f %9.3f %7.2f%% %7.2f%% %8.2f %6.3f %6.3f %7.2f %4d"
 PY
   done
 done
+# Per predictor over this run's logs with a fraction of perfect (not those where the follower lost
+# its leader before the test period, so that perfect information saved nothing): the median
+# fraction, on the long-haul road alone too, and the mean and smallest whole-trip saving.
+python3 - "$out" "${predictors[@]}" -- "${rows[@]}" <<'PY'
+import json, math, os, statistics, sys
+args = sys.argv[1:]
+split = args.index("--")
+out, predictors, rows = args[0], args[1:split], args[split + 1:]
+for p in predictors:
+    fr, sv, lh, n = [], [], [], 0
+    for row in rows:
+        log = row.split(",")[0][: -len(".csv")]
+        path = os.path.join(out, f"{log}_{p}", "compare.json")
+        if not os.path.exists(path):
+            continue
+        r = json.load(open(path))
+        m = {x["mode"]: x for x in r["modes"]}
+        f = r["savings_fraction_of_perfect"]
+        n += 1
+        if f is None or not math.isfinite(f):
+            continue  # perfect information saved nothing: the follower lost its leader
+        sv.append(100 * m["predictor"]["fuel_saving_vs_constant"])
+        fr.append(f)
+        if "long_haul" in log:
+            lh.append(f)
+    if not fr:
+        continue
+    med = lambda v: "%.3f" % statistics.median(v) if v else "-"
+    print("%-9s %d of %d logs with a fraction: median fraction %s, long haul %s (%d logs); mean saving %.3f %%, smallest %.2f %%" % (
+        p, len(fr), n, med(fr), med(lh), len(lh), statistics.mean(sv), min(sv)))
+PY
