@@ -39,11 +39,12 @@ use crate::road::Road;
 use crate::sysid::stats;
 
 /// Number of regression features.
-const FEATURES: usize = 16;
+const FEATURES: usize = 17;
 /// Indices of the features the physics prior speaks about.
 const F_DV: usize = 1;
 const F_CLIMB_ABOVE_3: usize = 6;
 const F_DESCENT_BELOW_1_5: usize = 8;
+const F_CLIMB_ABOVE_SET: usize = 16;
 type Vector = SVector<f64, FEATURES>;
 type Matrix = SMatrix<f64, FEATURES, FEATURES>;
 
@@ -104,6 +105,11 @@ const LOCAL_ERROR_GRADE_BAND: f64 = 0.005;
 /// below a gear shift's dip, so one surprise does not steer the whole horizon.
 const LOCAL_ERROR_MAX: f64 = 0.05;
 
+/// Speed above the set speed from which a climb is met coasting [m/s]: no speed keeper pushes
+/// above its set speed, so a truck that arrives at a climb with overspeed loses it to gravity
+/// first; the ramp from 0 keeps the free run from chattering at the set speed.
+const COAST_DV: f64 = 0.5;
+
 /// Grade-dependent inputs of one row, computed once when it is observed.
 #[derive(Debug, Clone, Copy)]
 struct Grades {
@@ -153,6 +159,7 @@ fn features(v: f64, v_set: f64, g: &Grades) -> Vector {
         pct * g.far,
         pct * g.near.max(0.0),
         pct * g.far.max(0.0),
+        pct * here.max(0.0) * (dv.max(0.0) / COAST_DV).min(1.0),
     ])
 }
 
@@ -466,6 +473,57 @@ mod tests {
         assert!(e_model < 0.25 * e_const, "{e_model} vs {e_const}");
         let v_set = p.set_speed().unwrap();
         assert!((v_set - 22.0).abs() < 0.5, "{v_set}");
+    }
+
+    #[test]
+    fn a_leader_meeting_a_climb_above_its_set_speed_is_predicted_to_coast_off_the_overspeed() {
+        // A leader that pulls to 22 m/s, gathers speed down a 2 % descent up to a 23.5 m/s cap
+        // and, above its set speed on a climb, pushes nothing: gravity and 0.05 m/s^2 of
+        // resistance take the overspeed in about 6 s. Before this valley it has driven only
+        // level road, so only the prior speaks of climbs met with overspeed.
+        let road = Arc::new(
+            RoadBuilder::new("level then a valley", 10.0)
+                .flat(5000.0)
+                .hill(1500.0, -0.02)
+                .flat(3000.0)
+                .build(),
+        );
+        let (mut s, mut v) = (road.start(), 22.0);
+        let obs: Vec<Observation> = (0..400)
+            .map(|k| {
+                let o = Observation { t: k as f64, s, v };
+                let g = road.grade(s);
+                let dv = if g < -0.01 {
+                    (10.0 * (-g - 0.01)).min(23.5 - v)
+                } else if g > 0.0 && v > 22.0 {
+                    -9.81 * g - 0.05
+                } else {
+                    0.05 * (22.0 - v)
+                };
+                s += v + 0.5 * dv;
+                v += dv;
+                o
+            })
+            .collect();
+        let bottom = obs.iter().position(|o| road.grade(o.s) > 0.0).unwrap();
+        assert!(obs[bottom].v > 23.3, "{}", obs[bottom].v);
+        let mut p = LearnedMap::new(road.clone());
+        for o in &obs[..=bottom] {
+            p.observe(o);
+        }
+        assert!(p.is_trained());
+        let h = Horizon {
+            length_s: 20.0,
+            dt: 1.0,
+        };
+        let predicted = p.predict(&h).v[8];
+        let truth = obs[bottom + 8].v;
+        // The pull to the set speed alone (0.1 /s) would keep 0.45 of the 1.5 m/s overspeed.
+        assert!(truth < 22.2, "{truth}");
+        assert!(
+            (predicted - truth).abs() < 0.3,
+            "predicted {predicted}, truth {truth}"
+        );
     }
 
     #[test]
