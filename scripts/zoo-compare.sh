@@ -2,7 +2,9 @@
 # compare behind recorded zoo leaders, one run per predictor:
 #   scripts/zoo-compare.sh [OUT_DIR] [PREDICTORS...]     (default: out/zoo-compare auto ensemble)
 # Environment:
-#   ZOO_SPLIT = holdout (default) | tune    which half of zoo.csv (`split`) to drive behind
+#   ZOO_SPLIT = holdout (default) | tune | all    which half of zoo.csv (`split`) to drive behind
+#   ZOO_SEED  = the zoo's seed (`leadpredict zoo --seed`, default 1): another seed draws other trucks
+#               and radar noise, a zoo no choice here was tuned on
 #   ZOO_ROADS = long_haul (default)         a regular expression on the road file names, e.g.
 #               'long_haul|hilly' (the regional road is 26 km: shorter than the 1200 s training)
 #   ZOO_MPC   = TOML lines for an `[mpc]` table, e.g. 'band_fallback = false'
@@ -21,7 +23,7 @@ predictors=("$@")
 [ ${#predictors[@]} -gt 0 ] || predictors=(auto ensemble)
 split="${ZOO_SPLIT:-holdout}"
 roads="${ZOO_ROADS:-long_haul}"
-case "$split" in tune | holdout) ;; *) echo "ZOO_SPLIT must be tune or holdout, got '$split'" >&2; exit 2 ;; esac
+case "$split" in tune | holdout | all) ;; *) echo "ZOO_SPLIT must be tune, holdout or all, got '$split'" >&2; exit 2 ;; esac
 if [ -z "${LEADPREDICT:-}" ]; then
   cargo build --release -q
   bin="${CARGO_TARGET_DIR:-target}/release/leadpredict"
@@ -29,9 +31,9 @@ else
   bin="$LEADPREDICT"
 fi
 mkdir -p "$out"
-"$bin" zoo --out "$out/zoo" >/dev/null
+"$bin" zoo --out "$out/zoo" --seed "${ZOO_SEED:-1}" >/dev/null
 # zoo.csv: log, road, ..., split. The VECTO roads are bundled, the synthetic ones written beside the logs.
-mapfile -t rows < <(awk -F, -v s="$split" -v r="$roads" 'NR > 1 && $NF == s && $2 ~ r {print $1 "," $2}' "$out/zoo/zoo.csv" | sort -u)
+mapfile -t rows < <(awk -F, -v s="$split" -v r="$roads" 'NR > 1 && (s == "all" || $NF == s) && $2 ~ r {print $1 "," $2}' "$out/zoo/zoo.csv" | sort -u)
 printf '%-40s %-9s %9s %9s %9s %8s %8s %8s %6s %6s %7s %4s\n' leader predictor constant predictor perfect saving perfect fraction rmse rmse_c min_gap coll
 for row in "${rows[@]}"; do
   log="${row%%,*}"
