@@ -158,10 +158,9 @@ struct Draw {
 
 fn draw(model: LeaderModel, road_file: &str, log: String, split: &'static str, seed: u64) -> Draw {
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ fnv1a(&log));
-    let mut p = presets::vecto40t();
-    p.mass_kg =
-        (rng.gen_range(MASS_RANGE_KG.0 / 1e3..MASS_RANGE_KG.1 / 1e3) * 10.0).round() * 100.0;
-    p.service_brake_max_force_n = 0.6 * p.mass_kg * p.g;
+    let mut p = vecto40t_loaded_to(
+        (rng.gen_range(MASS_RANGE_KG.0 / 1e3..MASS_RANGE_KG.1 / 1e3) * 10.0).round() * 100.0,
+    );
     p.cd_a_m2 *= rng.gen_range(0.85..1.15);
     p.c_r *= rng.gen_range(0.85..1.2);
     p.shift.interruption_s = SHIFT_INTERRUPTION_S;
@@ -237,8 +236,13 @@ fn draw(model: LeaderModel, road_file: &str, log: String, split: &'static str, s
 /// with the 40 t observer, 5 logs lost the leader for 94-866 s behind lighter trucks, and a
 /// replayed leader must be recorded without gaps.
 fn observer_truck() -> crate::vehicle::TruckParams {
+    vecto40t_loaded_to(MASS_RANGE_KG.0)
+}
+
+/// The vecto40t at `mass_kg`, its service brake scaled with the mass (0.6 g, as the preset's).
+fn vecto40t_loaded_to(mass_kg: f64) -> crate::vehicle::TruckParams {
     let mut p = presets::vecto40t();
-    p.mass_kg = MASS_RANGE_KG.0;
+    p.mass_kg = mass_kg;
     p.service_brake_max_force_n = 0.6 * p.mass_kg * p.g;
     p
 }
