@@ -130,6 +130,13 @@ pub struct MpcWeights {
     /// Trust in the leader prediction fades over the horizon: the gap weight at time `tau` is
     /// `gap / (1 + tau / gap_trust_s)` (the terminal gap weight likewise at the horizon end).
     /// A predicted position far ahead is uncertain and will be re-planned anyway. 0: no fading.
+    /// 5 (session 23; 10 before): behind 75 zoo leaders (seed 1's tune part, seeds 4 and 5)
+    /// every mode burns less (constant -0.22 %, predictor -0.29 %, perfect -0.33 % in the mean,
+    /// the mean gap 1 m longer) and the predictor's saving over constant grows by 0.075 points;
+    /// on 75 held-out logs (seed 1's holdout, seeds 2 and 3) -0.20 / -0.25 / -0.28 % and +0.05
+    /// points. A follower that cares less where it will be a minute from now chases less of a
+    /// gap a weaker truck loses up a climb anyway. 3 saved more in the mean but burnt 2.8 % more
+    /// on one log.
     pub gap_trust_s: f64,
     /// How engine force is priced (see `qp::fuel_price`): `map` (the default) fuel from the
     /// truck's map, convex in force per gear; `work` the thesis' engine work `vbar Fp`.
@@ -149,7 +156,7 @@ impl Default for MpcWeights {
             slack_quad: 1e2,
             terminal_speed: 50.0,
             terminal_gap: 5.0,
-            gap_trust_s: 10.0,
+            gap_trust_s: 5.0,
             fuel_price: FuelPrice::default(),
         }
     }
