@@ -32,8 +32,9 @@ def load(directory):
     return runs
 
 
-def pooled(dirs):
-    runs = [r for d in dirs for r in load(d).values()]
+def pooled(loaded):
+    """The pooled figures of already loaded directories (`load`'s results)."""
+    runs = [r for d in loaded for r in d.values()]
     saving = [100 * m["predictor"]["fuel_saving_vs_constant"] for m, _ in runs]
     fractions = [f for m, f in runs if f is not None and 100 * m["perfect"]["fuel_saving_vs_constant"] >= 0.1]
     bad = [s for s in saving if s < TOLERANCE]
@@ -58,16 +59,16 @@ def main(argv):
     if "--" not in argv:
         if not argv:
             sys.exit(__doc__)
-        print("pooled:", pooled(argv))
+        print("pooled:", pooled([load(d) for d in argv]))
         return
     split = argv.index("--")
-    base, new = argv[:split], argv[split + 1 :]
-    if len(base) != len(new) or not base:
+    if len(argv) != 2 * split + 1 or not split:
         sys.exit("give as many NEW_DIRs after -- as BASE_DIRs before it")
+    base = [load(d) for d in argv[:split]]
+    new = [load(d) for d in argv[split + 1 :]]
     change = {m: [] for m in MODES}
     saving = []
-    for b_dir, n_dir in zip(base, new):
-        b_runs, n_runs = load(b_dir), load(n_dir)
+    for b_runs, n_runs in zip(base, new):
         for log in sorted(b_runs.keys() & n_runs.keys()):
             (b, _), (n, _) = b_runs[log], n_runs[log]
             for mode in MODES:
